@@ -16,11 +16,13 @@ import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from flexlaunch_env import kernel
 from flexlaunch_env.beam import FloatArray
+from flexlaunch_env.kernel import SIGNAL_NAMES, BatchState, KernelData, Workspace, member_fields
 from flexlaunch_env.loads import LoadModel
 from flexlaunch_env.simulator import EPS, EPS_DDOT, EPS_DOT, ActuatorLimits, DiscreteLauncher, StepReport
 from flexlaunch_env.statespace import LinearModel, ModelConfig, build_linear_model
@@ -31,6 +33,7 @@ NOISE_BLOCK = 256
 SENSORS = ("ideal", "gyro")
 OBSERVATIONS = ("sensed", "full")
 COMMAND_KINDS = ("step", "random_step", "schedule")
+BACKENDS = ("compiled", "numpy")
 
 
 @dataclass(frozen=True)
@@ -91,9 +94,11 @@ class EnvConfig:
     dispersion_pool: int = 16
     dispersion_seed: int = 0
     render_exaggeration: float = 100.0
+    backend: str = "compiled"
 
     def __post_init__(self) -> None:
         _check_choice("sensor", self.sensor, SENSORS)
+        _check_choice("backend", self.backend, BACKENDS)
         _check_choice("observation", self.observation, OBSERVATIONS)
         _check_choice("command", self.command, COMMAND_KINDS)
         for name in ("episode_length_s", "control_rate_hz", "divergence_deg", "random_step_max_deg", "render_exaggeration"):
@@ -244,6 +249,7 @@ class _Member:
     model: LinearModel
     simulator: DiscreteLauncher
     loads: LoadModel
+    kernel_fields: tuple[FloatArray, ...]  # the compiled step's matrices (kernel.member_fields)
 
 
 @functools.lru_cache(maxsize=256)
@@ -253,7 +259,40 @@ def _build_member(vehicle: Vehicle, model_config: ModelConfig, dt_s: float, limi
     model = build_linear_model(model_config, vehicle)
     loads = LoadModel.for_model(model)
     outputs = np.vstack([model.C, loads.state_matrix(model.n_states)])
-    return _Member(model, DiscreteLauncher(model, dt_s, limits, substeps, outputs), loads)
+    simulator = DiscreteLauncher(model, dt_s, limits, substeps, outputs)
+    fields = member_fields(model, loads.stacked, dt_s, substeps, loads.engine_inertia_kg_m2)
+    return _Member(model, simulator, loads, tuple(fields))
+
+
+class StepResult(NamedTuple):
+    """One step of a batch: observations and the output rows (kernel.OUTPUT_NAMES) per env."""
+
+    observation: np.ndarray  # (n_env, observation_size) float32, a fresh buffer every step
+    outputs: FloatArray  # (n_env, N_OUTPUTS): the signals, reward, terminated, truncated, broke_up
+
+    @property
+    def reward(self) -> FloatArray:
+        return self.outputs[:, kernel.REWARD]
+
+    @property
+    def terminated(self) -> np.ndarray:
+        return self.outputs[:, kernel.TERMINATED] > 0.0
+
+    @property
+    def truncated(self) -> np.ndarray:
+        return self.outputs[:, kernel.TRUNCATED] > 0.0
+
+    @property
+    def broke_up(self) -> np.ndarray:
+        return self.outputs[:, kernel.BROKE_UP] > 0.0
+
+    @property
+    def signals(self) -> FloatArray:
+        """(n_env, n_signals), columns named by SIGNAL_NAMES."""
+        return self.outputs[:, : kernel.N_SIGNALS]
+
+    def signal_dict(self) -> dict[str, FloatArray]:
+        return dict(zip(SIGNAL_NAMES, self.signals.T, strict=True))
 
 
 class LauncherCore:
@@ -275,20 +314,101 @@ class LauncherCore:
         self.model: LinearModel = self.members[0].model
         self.simulator, self.loads = self.members[0].simulator, self.members[0].loads
         self.sensor_t = self.model.C.T.copy()
-        self.member = np.zeros(n_envs, dtype=np.int64)
-        self._member_qbar_pa = np.array([m.model.vehicle.flight.dynamic_pressure_pa for m in self.members])
         self._setup_turbulence()
         n_x = self.model.n_states
-        self.x = np.zeros((n_envs, n_x))
-        self.gust = np.zeros((n_envs, 2))
-        self.step_count = np.zeros(n_envs, dtype=np.int64)
-        self.previous_action = np.zeros(n_envs)
-        self.onset_s = np.zeros(n_envs)
-        self.amplitude_rad = np.zeros(n_envs)
-        self.noise = np.zeros((n_envs, NOISE_BLOCK, 3))  # 2 turbulence + 1 sensor noise per step
-        self.noise_position = np.full(n_envs, NOISE_BLOCK)
+        # Per-env arrays live packed in the compiled step's state; the attributes named in
+        # _STATE_VIEWS are views into it, and every update writes through them in place.
+        floats = np.zeros((n_envs, n_x + kernel.N_EXTRA_COLUMNS))
+        ints = np.zeros((n_envs, 3), dtype=np.int64)
+        ints[:, kernel.NOISE_POSITION] = NOISE_BLOCK  # no noise drawn before reset
+        # noise (block, n_env, 3): 2 turbulence + 1 sensor per step; envs side by side, as they
+        # usually draw from the same position.
+        self.state = BatchState(floats, ints, np.zeros((NOISE_BLOCK, n_envs, 3)))
         self.generators: list[np.random.Generator] = [np.random.default_rng() for _ in range(n_envs)]
-        self.limit_time_s = np.zeros((n_envs, 2))
+        self._member_qbar_pa = np.array([m.model.vehicle.flight.dynamic_pressure_pa for m in self.members])
+        self.kernel_data = self._kernel_data()
+        loads = self.loads
+        self.workspace = Workspace.for_batch(
+            n_envs, len(self.members), n_x, loads.eta_columns.size, loads.stacked.shape[1], config.substeps
+        )
+        self._every_env_reset = False
+        self._bind_state()
+
+    _STATE_VIEWS = (
+        "x",
+        "gust",
+        "previous_action",
+        "limit_time_s",
+        "onset_s",
+        "amplitude_rad",
+        "step_count",
+        "member",
+        "noise_position",
+        "noise",
+        "_compiled_step",
+    )
+
+    def _bind_state(self) -> None:
+        floats, ints, noise = self.state
+        n_x = self.model.n_states
+        self.x = floats[:, :n_x]
+        self.gust = floats[:, n_x + kernel.GUST_COLUMN : n_x + kernel.GUST_COLUMN + 2]
+        self.previous_action = floats[:, n_x + kernel.PREVIOUS_ACTION_COLUMN]
+        self.limit_time_s = floats[:, n_x + kernel.LIMIT_TIME_COLUMN : n_x + kernel.LIMIT_TIME_COLUMN + 2]
+        self.onset_s = floats[:, n_x + kernel.ONSET_COLUMN]
+        self.amplitude_rad = floats[:, n_x + kernel.AMPLITUDE_COLUMN]
+        self.step_count = ints[:, kernel.STEP_COUNT]
+        self.member = ints[:, kernel.MEMBER]
+        self.noise_position = ints[:, kernel.NOISE_POSITION]
+        self.noise = noise
+        self._compiled_step = kernel.bind_step(self.kernel_data, self.state, self.workspace)
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle without the views (pickle would copy them apart from the state they view)."""
+        return {key: value for key, value in self.__dict__.items() if key not in self._STATE_VIEWS}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._bind_state()
+
+    def _kernel_data(self) -> KernelData:
+        config, weights = self.config, self.config.reward
+        settings = {
+            kernel.ACTION_SCALE_RAD: self.action_scale_rad,
+            kernel.MAX_DEFLECTION_RAD: self.limits.max_deflection_rad,
+            kernel.MAX_RATE_RAD_S: self.limits.max_rate_rad_s,
+            kernel.DT_S: config.dt_s,
+            kernel.SUBSTEPS: config.substeps,
+            kernel.VELOCITY_M_S: self.vehicle.flight.velocity_m_s,
+            kernel.DIVERGENCE_RAD: math.radians(config.divergence_deg),
+            kernel.SENSOR_NOISE_RAD: config.sensor_noise_rad,
+            kernel.SENSOR_BIAS_RAD: config.sensor_bias_rad,
+            kernel.MAX_STEPS: config.max_steps,
+            kernel.FULL_OBSERVATION: float(config.observation == "full"),
+            kernel.USE_SCHEDULE: float(config.command == "schedule"),
+            kernel.N_DEFLECTION_STATIONS: self.loads.x_deflection_m.size,
+            kernel.W_TRACKING: weights.tracking,
+            kernel.W_EFFORT: weights.effort,
+            kernel.W_RATE: weights.rate,
+            kernel.W_LOAD: weights.load,
+            kernel.W_ACTUATOR: weights.actuator,
+            kernel.TERMINATION_PENALTY: weights.termination_penalty,
+            kernel.ERROR_REFERENCE_RAD: weights.error_reference_rad,
+            kernel.LOAD_FRACTION_REFERENCE: weights.load_fraction_reference,
+            kernel.ACTUATOR_MOMENT_REFERENCE_N_M: weights.actuator_moment_reference_n_m,
+        }
+        schedule = np.array([(t_s, math.radians(deg)) for t_s, deg in config.command_schedule], dtype=float).reshape(-1, 2)
+        expected_eta = kernel.FIRST_MODAL_STATE + 1 + 2 * np.arange(self.loads.eta_columns.size)
+        if not np.array_equal(self.loads.eta_columns, expected_eta):
+            raise ValueError(
+                f"the compiled step expects modal displacements at states {expected_eta}, got {self.loads.eta_columns}"
+            )
+        return KernelData.pack(
+            [list(member.kernel_fields) for member in self.members],
+            settings,
+            (self.gust_transition_t, self.gust_noise_t, self.gust_output),
+            schedule,
+        )
 
     def _build_members(self) -> list[_Member]:
         """Member 0 is the nominal model; with dispersion > 0, pool - 1 dispersed ones follow."""
@@ -339,7 +459,7 @@ class LauncherCore:
         self._refill_noise(row)
 
     def _refill_noise(self, row: int) -> None:
-        self.noise[row] = self.generators[row].standard_normal((NOISE_BLOCK, 3))
+        self.noise[:, row] = self.generators[row].standard_normal((NOISE_BLOCK, 3))
         self.noise_position[row] = 0
 
     # ------------------------------------------------------------------ signals
@@ -356,14 +476,18 @@ class LauncherCore:
 
     def alpha_turb_rad(self) -> FloatArray:
         """Section VI: Delta alpha_t = Delta w / u0."""
-        return (self.gust @ self.gust_output) / self.vehicle.flight.velocity_m_s
+        return self.gust_m_s() / self.vehicle.flight.velocity_m_s
+
+    def gust_m_s(self) -> FloatArray:
+        """Vertical gust w per env; summed in the compiled step's order, so batch size does not round it."""
+        return self.gust[:, 0] * self.gust_output[0] + self.gust[:, 1] * self.gust_output[1]
 
     def _current_noise(self) -> FloatArray:
         first = self.noise_position[0]
         if (self.noise_position == first).all():  # usual case: all envs at the same position
-            noise = self.noise[:, first]
+            noise = self.noise[first]
         else:
-            noise = self.noise[np.arange(self.n_envs), self.noise_position]
+            noise = self.noise[self.noise_position, np.arange(self.n_envs)]
         self.noise_position += 1
         if self.noise_position.max() >= NOISE_BLOCK:
             noise = noise.copy()  # the refill below overwrites the block this view points into
@@ -381,16 +505,37 @@ class LauncherCore:
         return measured
 
     # ------------------------------------------------------------------ step
-    def step(self, action: FloatArray) -> dict[str, Any]:
-        """Advance every env one control step under normalised actions (n_env,)."""
+    def step(self, action: FloatArray) -> StepResult:
+        """Advance every env one control step under normalised actions (n_env,) float64."""
+        if not self._every_env_reset:
+            if (self.noise_position >= NOISE_BLOCK).any():
+                raise RuntimeError("step() before every env of the batch was reset")
+            self._every_env_reset = True
+        if self.config.backend == "numpy":
+            return self.step_reference(action)
+        return self.step_compiled(action)
+
+    def step_compiled(self, action: FloatArray) -> StepResult:
+        """The compiled step (``kernel.py``); equal to ``step_reference`` to round-off."""
+        observation = np.empty((self.n_envs, self.observation_size), dtype=np.float32)
+        outputs = np.empty((self.n_envs, kernel.N_OUTPUTS))
+        actions = np.ascontiguousarray(action, dtype=np.float64)
+        if self._compiled_step(actions, observation, outputs):
+            for row in np.nonzero(self.noise_position >= NOISE_BLOCK)[0]:
+                self._refill_noise(int(row))
+        return StepResult(observation, outputs)
+
+    def step_reference(self, action: FloatArray) -> StepResult:
+        """The numpy step: the simulator's full-state sub-steps, then loads, reward and signals."""
         config = self.config
         clipped = np.clip(action, -1.0, 1.0)
         eps_cmd = clipped * self.action_scale_rad
         alpha_turb = self.alpha_turb_rad()
         inputs = np.stack([eps_cmd, alpha_turb], axis=1)
-        self.x, outputs, report = self._simulate(inputs)
+        x_next, outputs, report = self._simulate(inputs)
+        self.x[:] = x_next
         noise = self._current_noise()
-        self.gust = self.gust @ self.gust_transition_t + noise[:, :2] @ self.gust_noise_t
+        self.gust[:] = self.gust @ self.gust_transition_t + noise[:, :2] @ self.gust_noise_t
         self.step_count += 1
         self.limit_time_s[:, 0] += report.time_on_deflection_limit_s
         self.limit_time_s[:, 1] += report.time_on_rate_limit_s
@@ -416,17 +561,11 @@ class LauncherCore:
         reward = np.where(terminated, reward - weights.termination_penalty, reward)
         reward = np.where(np.isfinite(reward), reward, -weights.termination_penalty)
         truncated = ~terminated & (self.step_count >= config.max_steps)
-        self.previous_action = clipped
+        self.previous_action[:] = clipped
         measured = self.measurements(noise[:, 2], outputs[:, :2])
-        return {
-            "observation": self.observation(measured, command),
-            "reward": reward,
-            "terminated": terminated,
-            "truncated": truncated,
-            "broke_up": broke_up,
-            "diverged": diverged,
-            "signals": self.signals(measured, command, eps_cmd, alpha_turb, loads, report),
-        }
+        signals = self.signals(measured, command, eps_cmd, alpha_turb, loads, report)
+        columns = [signals[name] for name in SIGNAL_NAMES] + [reward, terminated, truncated, broke_up]
+        return StepResult(self.observation(measured, command), np.stack(columns, axis=1).astype(float))
 
     def _simulate(self, inputs: FloatArray) -> tuple[FloatArray, FloatArray, Any]:
         if len(self.members) == 1:
@@ -489,7 +628,7 @@ class LauncherCore:
             "eps_ddot_rad_s2": x[:, EPS_DDOT],
             "eps_cmd_rad": eps_cmd,
             "alpha_turb_rad": alpha_turb,
-            "gust_m_s": self.gust @ self.gust_output,
+            "gust_m_s": self.gust_m_s(),
             **loads,
             "time_on_deflection_limit_s": report.time_on_deflection_limit_s,
             "time_on_rate_limit_s": report.time_on_rate_limit_s,

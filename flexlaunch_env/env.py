@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import gymnasium as gym
@@ -11,6 +12,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from flexlaunch_env.core import LauncherCore, make_config
+from flexlaunch_env.kernel import BROKE_UP, N_SIGNALS, REWARD, SIGNAL_NAMES, TERMINATED, TRUNCATED
 
 
 class FlexLaunchEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -117,13 +119,13 @@ class FlexLaunchEnv(gym.Env[np.ndarray, np.ndarray]):
         return self.core.initial_observation()[0], {}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        value = validate_actions(action, 1)
-        result = self.core.step(value)
-        info: dict[str, Any] = {key: float(values[0]) for key, values in result["signals"].items()}
-        terminated, truncated = bool(result["terminated"][0]), bool(result["truncated"][0])
+        observation, outputs = self.core.step(validate_single_action(action))
+        values = outputs[0].tolist()  # OUTPUT_NAMES
+        info: dict[str, Any] = dict(zip(SIGNAL_NAMES, values[:N_SIGNALS], strict=True))
+        terminated, truncated = values[TERMINATED] > 0.0, values[TRUNCATED] > 0.0
         if terminated:
-            info["termination"] = "break_up" if result["broke_up"][0] else "diverged"
-        return result["observation"][0], float(result["reward"][0]), terminated, truncated, info
+            info["termination"] = "break_up" if values[BROKE_UP] > 0.0 else "diverged"
+        return observation[0], values[REWARD], terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
         """``rgb_array``: (240, 640, 3) uint8, deflection magnified by ``render_exaggeration``."""
@@ -135,6 +137,15 @@ class FlexLaunchEnv(gym.Env[np.ndarray, np.ndarray]):
 def _child_seed(generator: np.random.Generator) -> int:
     """A seed for the core's per-env generator, drawn from the env's np_random."""
     return int(generator.integers(0, 2**63 - 1))
+
+
+def validate_single_action(action: Any) -> np.ndarray:
+    """``validate_actions(action, 1)``, with a fast path for the usual (1,) float array."""
+    if type(action) is np.ndarray and action.shape == (1,):
+        value = float(action[0])
+        if math.isfinite(value):
+            return np.array([value])
+    return validate_actions(action, 1)
 
 
 def validate_actions(action: Any, n_envs: int) -> np.ndarray:
@@ -201,21 +212,20 @@ class FlexLaunchVectorEnv(VectorEnv):
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         values = validate_actions(actions, self.num_envs)
         result = self.core.step(values)
-        observation, reward = result["observation"], result["reward"]
-        terminated, truncated = result["terminated"], result["truncated"]
-        info: dict[str, Any] = dict(result["signals"])
+        observation, reward = result.observation, result.reward.copy()
+        terminated, truncated = result.terminated, result.truncated
         if self._autoreset.any():
             rows = np.nonzero(self._autoreset)[0]
             self.core.reset_rows(rows, [_child_seed(self._env_generators[row]) for row in rows])
             observation[rows] = self.core.initial_observation()[rows]
-            for key, values in self.core.initial_signals().items():
-                info[key] = np.array(info[key], dtype=float)
-                info[key][rows] = values[rows]
+            initial = self.core.initial_signals()
+            result.outputs[rows, :N_SIGNALS] = np.stack([initial[name][rows] for name in SIGNAL_NAMES], axis=1)
             reward[rows] = 0.0
             terminated[rows] = False
             truncated[rows] = False
+        info: dict[str, Any] = result.signal_dict()
         if terminated.any():  # labelled after the autoreset mask, so reset rows carry no label
-            label = np.where(result["broke_up"], "break_up", np.where(result["diverged"], "diverged", ""))
+            label = np.where(result.broke_up, "break_up", "diverged")
             info["termination"] = np.where(terminated, label, "")
         self._autoreset = terminated | truncated
         return observation, reward, terminated, truncated, info

@@ -84,8 +84,8 @@ class FlexLaunchSB3VecEnv(VecEnv):
 
     def _step_core(self, core: LauncherCore, rows: slice) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         result = core.step(self._actions[rows])
-        observation, reward = result["observation"], result["reward"].astype(np.float32)
-        terminated, truncated = result["terminated"], result["truncated"]
+        observation, reward = result.observation, result.reward.astype(np.float32)
+        terminated, truncated = result.terminated, result.truncated
         done = terminated | truncated
         infos: list[dict[str, Any]] = [{} for _ in range(core.n_envs)]
         if done.any():
@@ -94,7 +94,7 @@ class FlexLaunchSB3VecEnv(VecEnv):
                 infos[row] = {
                     "terminal_observation": observation[row].copy(),
                     "TimeLimit.truncated": bool(truncated[row] and not terminated[row]),
-                    "termination": "break_up" if result["broke_up"][row] else ("diverged" if terminated[row] else ""),
+                    "termination": "break_up" if result.broke_up[row] else ("diverged" if terminated[row] else ""),
                 }
             offset = rows.start
             core.reset_rows(finished, [_child_seed(self._env_generators[offset + row]) for row in finished])

@@ -80,8 +80,8 @@ def test_pickle_round_trip_continues_identically():
 
 def test_vector_env_equals_single_envs_step_for_step():
     """Sub-env i of the native vector env behaves as a single env seeded with seed + i,
-    through terminations and autoresets (short episodes force several). Rewards agree to
-    1e-12: BLAS may round a batched matrix product differently from a single row."""
+    through terminations and autoresets (short episodes force several), bit for bit: the
+    compiled step sums in one order whatever the batch."""
     n, seed, steps = 4, 40, 260
     options = {"episode_length_s": 0.8, "command": "random_step"}
     vector = gym.make_vec("FlexLaunch-v0", num_envs=n, vectorization_mode="vector_entry_point", **options)
@@ -102,8 +102,8 @@ def test_vector_env_equals_single_envs_step_for_step():
             else:
                 observation, reward, terminated, truncated, _ = env.step(actions[i])
             needs_reset[i] = terminated or truncated
-            np.testing.assert_allclose(vector_obs[i], observation, rtol=1e-6, atol=1e-9)
-            assert vector_reward[i] == pytest.approx(reward, rel=1e-12, abs=1e-15)
+            np.testing.assert_array_equal(vector_obs[i], observation)
+            assert vector_reward[i] == reward
             assert vector_term[i] == terminated and vector_trunc[i] == truncated
 
 
@@ -204,6 +204,7 @@ def test_vector_env_with_dispersion_equals_single_envs():
         ({"reward": None}, r"reward must be a RewardWeights"),
         ({"dispersion_seed": True}, r"dispersion_seed must be an integer"),
         ({"substeps": 0}, r"substeps must be a positive integer"),
+        ({"backend": "cuda"}, r"backend = 'cuda'; choose one of \('compiled', 'numpy'\)"),
         ({"n_bending_modes": -1}, r"n_bending_modes must be a non-negative integer"),
         ({"command": "schedule", "command_schedule": ((0.0, float("nan")),)}, r"must be finite"),
     ],

@@ -1,0 +1,632 @@
+"""Compiled control step of a launcher batch: the fast path of ``LauncherCore`` (no gymnasium).
+
+The same mathematics as the numpy reference (``simulator.DiscreteLauncher`` and
+``LauncherCore.step_reference``), fused into one loop per env and compiled with numba, so
+a step costs one call instead of about sixty numpy calls. Tests hold the two paths equal.
+
+Servo/vehicle split. The servo does not feel the vehicle (A_ER = A_EF = 0, Eq. [39]), so in
+the reference's N exact-ZOH sub-steps of a control step, with s the servo states
+(eps_ddot, eps_dot, eps), v the other states and u = (eps_cmd, alpha_turb),
+
+    s_{j+1} = stop(F s_j + g eps_cmd)          (servo alone; limits as hard stops)
+    v_{j+1} = P v_j + Q s_j + R u              (vehicle rows of the sub-step ZOH)
+
+and the vehicle at the end of the step is
+
+    v_N = P^N v_0 + sum_j P^(N-1-j) Q s_j + (sum_j P^(N-1-j) R) u,
+
+one (n_v, n_v) and one (n_v, 3 N) product instead of N full-state products; a step whose
+servo trajectory touches no limit takes the full-step ZOH matrices (exact). The servo itself
+always runs its N sub-steps, which is how a limit is found.
+Loops run in axpy order over contiguous rows of transposed matrices, so they vectorise
+without re-association: results do not depend on batch size or thread count.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+from flexlaunch_env.beam import FloatArray
+from flexlaunch_env.simulator import EPS, EPS_DDOT, EPS_DOT, zoh
+from flexlaunch_env.statespace import LinearModel
+
+SERVO_STATES = (EPS_DDOT, EPS_DOT, EPS)
+FIRST_MODAL_STATE = 6  # states 6, 7, ... are (eta_dot, eta) pairs (statespace.py)
+# Names of the per-step signals: the first columns of the kernel's output buffer.
+SIGNAL_NAMES = (
+    "time_s",
+    "theta_rad",
+    "theta_cmd_rad",
+    "alpha_rad",
+    "q_rad_s",
+    "theta_meas_rad",
+    "q_meas_rad_s",
+    "eps_rad",
+    "eps_dot_rad_s",
+    "eps_ddot_rad_s2",
+    "eps_cmd_rad",
+    "alpha_turb_rad",
+    "gust_m_s",
+    "peak_deflection_m",
+    "load_fraction",
+    "engine_moment_n_m",
+    "qbar_alpha_pa_rad",
+    "time_on_deflection_limit_s",
+    "time_on_rate_limit_s",
+    "cost_deflection_limit",
+    "cost_rate_limit",
+    "cost_load",
+)
+# The kernel's output row per env: the signals, then reward and the episode-end flags (0/1).
+OUTPUT_NAMES = (*SIGNAL_NAMES, "reward", "terminated", "truncated", "broke_up")
+REWARD, TERMINATED, TRUNCATED, BROKE_UP = (OUTPUT_NAMES.index(name) for name in ("reward", "terminated", "truncated", "broke_up"))
+N_SIGNALS, N_OUTPUTS = len(SIGNAL_NAMES), len(OUTPUT_NAMES)
+
+# The compiled function takes plain arrays only: numba types a call's arguments on every
+# call, and a tuple of arrays costs microseconds where an array costs tens of nanoseconds.
+# So the constants travel packed, under the index names below.
+
+# shared (n_shared,): settings, then the Dryden matrices, then the command schedule.
+(
+    ACTION_SCALE_RAD,
+    MAX_DEFLECTION_RAD,
+    MAX_RATE_RAD_S,
+    DT_S,
+    SUBSTEPS,
+    VELOCITY_M_S,
+    DIVERGENCE_RAD,
+    SENSOR_NOISE_RAD,
+    SENSOR_BIAS_RAD,
+    MAX_STEPS,
+    FULL_OBSERVATION,
+    USE_SCHEDULE,
+    N_DEFLECTION_STATIONS,
+    W_TRACKING,
+    W_EFFORT,
+    W_RATE,
+    W_LOAD,
+    W_ACTUATOR,
+    TERMINATION_PENALTY,
+    ERROR_REFERENCE_RAD,
+    LOAD_FRACTION_REFERENCE,
+    ACTUATOR_MOMENT_REFERENCE_N_M,
+    GUST_TRANSITION_T,  # (2, 2) Dryden transition, transposed
+) = range(23)
+GUST_NOISE_T = GUST_TRANSITION_T + 4  # (2, 2)
+GUST_OUTPUT = GUST_NOISE_T + 4  # (2,) w (m/s) from the Dryden state
+SCHEDULE = GUST_OUTPUT + 2  # (k, 2) rows (t_s, theta_cmd_rad) to the end
+
+# member_params (n_members, n_params): one model's matrices, at offsets given by the layout
+# (n_fields, 3) = (offset, rows, cols) per field. Matrices are transposed for axpy loops.
+(
+    SERVO_SUB_PHI_T,  # (3, 3) F^T
+    SERVO_SUB_GAMMA,  # (1, 3) g
+    SERVO_PHI_T,  # (3, 3) full-step servo transition, transposed
+    SERVO_GAMMA,  # (1, 3) full-step servo input (eps_cmd)
+    VEHICLE_PHI_T,  # (n_v, n_v) full step
+    VEHICLE_SERVO_T,  # (3, n_v) full step
+    VEHICLE_GAMMA_T,  # (2, n_v) full step
+    LIMITED_PHI_T,  # (n_v, n_v) (P^N)^T
+    LIMITED_SERVO_T,  # (3 N, n_v) row 3 j + c: column c of P^(N-1-j) Q
+    LIMITED_GAMMA_T,  # (2, n_v) (sum_j P^(N-1-j) R)^T
+    SENSOR_T,  # (n_states, 2) C^T (Eqs. [53]-[54]), rows ordered vehicle states then servo
+    LOADS,  # (n_eta, n_stations) eta -> deflection (m) at the nodes, then moment / yield moment
+    MEMBER_SCALARS,  # (1, 2) qbar (Pa), engine swivel inertia I_e (kg m^2)
+    N_FIELDS,
+) = range(14)
+
+# floats (n_env, n_states + 7): x, then these columns after the states.
+GUST_COLUMN, PREVIOUS_ACTION_COLUMN, LIMIT_TIME_COLUMN, ONSET_COLUMN, AMPLITUDE_COLUMN = 0, 2, 3, 5, 6
+N_EXTRA_COLUMNS = 7
+# ints (n_env, 3)
+STEP_COUNT, MEMBER, NOISE_POSITION = 0, 1, 2
+
+ROWS_PER_CHUNK = 32  # envs per parallel work item (scratch arrays are per chunk)
+PARALLEL_FROM_ENVS = 256  # smaller batches run on one thread
+
+
+def member_fields(
+    model: LinearModel, loads_stacked: FloatArray, dt_s: float, substeps: int, engine_inertia_kg_m2: float
+) -> list[FloatArray]:
+    """The split ZOH of one model at the control step dt_s with ``substeps`` sub-steps, by field."""
+    servo = list(SERVO_STATES)
+    vehicle = vehicle_columns(model.n_states)
+    if np.any(model.A[np.ix_(servo, vehicle)]) or np.any(model.B[servo, 1]) or np.any(model.B[vehicle, 0]):
+        raise ValueError("the compiled step needs a servo driven by eps_cmd alone and not fed back by the vehicle (Eq. [39])")
+    phi, gamma = zoh(model.A, model.B, dt_s)
+    sub_phi, sub_gamma = zoh(model.A, model.B, dt_s / substeps)
+    servo_phi, servo_gamma = zoh(model.A[np.ix_(servo, servo)], model.B[servo, :1], dt_s)
+    servo_sub_phi, servo_sub_gamma = zoh(model.A[np.ix_(servo, servo)], model.B[servo, :1], dt_s / substeps)
+    P, Q, R = sub_phi[np.ix_(vehicle, vehicle)], sub_phi[np.ix_(vehicle, servo)], sub_gamma[vehicle]
+    powers = [np.eye(len(vehicle))]  # P^0 ... P^N
+    for _ in range(substeps):
+        powers.append(P @ powers[-1])
+    limited_servo = np.hstack([powers[substeps - 1 - j] @ Q for j in range(substeps)])  # (n_v, 3 N)
+    limited_gamma = np.sum([powers[substeps - 1 - j] @ R for j in range(substeps)], axis=0)
+    fields = {
+        SERVO_SUB_PHI_T: servo_sub_phi.T,
+        SERVO_SUB_GAMMA: servo_sub_gamma.T,
+        SERVO_PHI_T: servo_phi.T,
+        SERVO_GAMMA: servo_gamma.T,
+        VEHICLE_PHI_T: phi[np.ix_(vehicle, vehicle)].T,
+        VEHICLE_SERVO_T: phi[np.ix_(vehicle, servo)].T,
+        VEHICLE_GAMMA_T: gamma[vehicle].T,
+        LIMITED_PHI_T: powers[substeps].T,
+        LIMITED_SERVO_T: limited_servo.T,
+        LIMITED_GAMMA_T: limited_gamma.T,
+        SENSOR_T: model.C[:, vehicle + servo].T,  # rows in scratch order: vehicle states, then servo
+        LOADS: loads_stacked,
+        MEMBER_SCALARS: np.array([[model.vehicle.flight.dynamic_pressure_pa, engine_inertia_kg_m2]]),
+    }
+    return [np.atleast_2d(np.asarray(fields[index], dtype=float)) for index in range(N_FIELDS)]
+
+
+def vehicle_columns(n_states: int) -> list[int]:
+    """State indices of everything but the servo."""
+    return [i for i in range(n_states) if i not in SERVO_STATES]
+
+
+class KernelData(NamedTuple):
+    """Everything constant in a batch's step, packed (see the index names above)."""
+
+    member_params: FloatArray  # (n_members, n_params)
+    layout: np.ndarray  # (N_FIELDS, 3) int64
+    shared: FloatArray  # (n_shared,)
+
+    @classmethod
+    def pack(
+        cls,
+        members: list[list[FloatArray]],
+        settings: dict[int, float],
+        gust: tuple[FloatArray, FloatArray, FloatArray],
+        schedule: FloatArray,
+    ) -> KernelData:
+        shapes = [field.shape for field in members[0]]
+        if any([field.shape for field in fields] != shapes for fields in members):
+            raise ValueError("members of one batch must share their matrix shapes")
+        sizes = [rows * cols for rows, cols in shapes]
+        offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        layout = np.array([[offset, rows, cols] for offset, (rows, cols) in zip(offsets, shapes, strict=True)], dtype=np.int64)
+        member_params = np.stack([np.concatenate([field.ravel() for field in fields]) for fields in members])
+        head = np.zeros(GUST_TRANSITION_T)
+        for index, value in settings.items():
+            head[index] = value
+        if len(settings) != GUST_TRANSITION_T:
+            raise ValueError(f"expected {GUST_TRANSITION_T} settings, got {len(settings)}")
+        shared = np.concatenate([head, *(np.ravel(part) for part in gust), np.ravel(schedule)])
+        return cls(member_params, layout, shared)
+
+
+@numba.njit(cache=True, inline="always")
+def _servo_substep(
+    params: FloatArray, m: int, layout: np.ndarray, state: tuple[float, float, float], eps_cmd: float, limits: tuple[float, float]
+) -> tuple[float, float, float, bool, bool]:
+    """One exact sub-step of the servo (eps_ddot, eps_dot, eps) (Eq. [15]), then the stroke and
+    rate limits as stops, as ``simulator.clamp_servo``. Selects, not branches: limits come and go."""
+    s0, s1, s2 = state
+    f, g = layout[SERVO_SUB_PHI_T, 0], layout[SERVO_SUB_GAMMA, 0]  # F^T (3, 3) and g (1, 3)
+    eps_ddot = params[m, g] * eps_cmd + params[m, f] * s0 + params[m, f + 3] * s1 + params[m, f + 6] * s2
+    eps_dot = params[m, g + 1] * eps_cmd + params[m, f + 1] * s0 + params[m, f + 4] * s1 + params[m, f + 7] * s2
+    eps = params[m, g + 2] * eps_cmd + params[m, f + 2] * s0 + params[m, f + 5] * s1 + params[m, f + 8] * s2
+    max_deflection_rad, max_rate_rad_s = limits
+    on_deflection = abs(eps) >= max_deflection_rad
+    side = 1.0 if eps > 0.0 else -1.0
+    eps = side * max_deflection_rad if on_deflection else eps
+    eps_dot = 0.0 if on_deflection and eps_dot * side > 0.0 else eps_dot  # np.sign(eps_dot) == side
+    eps_ddot = 0.0 if on_deflection and eps_ddot * side > 0.0 else eps_ddot
+    on_rate = abs(eps_dot) >= max_rate_rad_s
+    side = 1.0 if eps_dot > 0.0 else -1.0
+    eps_dot = side * max_rate_rad_s if on_rate else eps_dot
+    eps_ddot = 0.0 if on_rate and eps_ddot * side > 0.0 else eps_ddot
+    return eps_ddot, eps_dot, eps, on_deflection, on_rate
+
+
+@numba.njit(cache=True, inline="always")
+def _command_rad(shared: FloatArray, floats: FloatArray, row: int, n_states: int, time_s: float) -> float:
+    if shared[USE_SCHEDULE] > 0.0:
+        command = 0.0
+        for i in range(SCHEDULE, shared.shape[0], 2):
+            if time_s >= shared[i]:
+                command = shared[i + 1]
+        return command
+    onset_s = floats[row, n_states + ONSET_COLUMN]
+    return floats[row, n_states + AMPLITUDE_COLUMN] if time_s >= onset_s - 1e-12 else 0.0
+
+
+@numba.njit(cache=True)
+def _plan_chunks(member: np.ndarray, n_members: int, order: np.ndarray, chunks: np.ndarray) -> int:
+    """Order envs by dispersion member into ``order`` and cut that order into chunks
+    (member, start, stop) of at most ROWS_PER_CHUNK envs; returns the number of chunks."""
+    n = member.shape[0]
+    if n_members == 1:
+        for row in range(n):
+            order[row] = row
+        n_chunks = 0
+        for lo in range(0, n, ROWS_PER_CHUNK):
+            chunks[n_chunks, 0], chunks[n_chunks, 1], chunks[n_chunks, 2] = 0, lo, min(lo + ROWS_PER_CHUNK, n)
+            n_chunks += 1
+        return n_chunks
+    starts = np.zeros(n_members + 1, dtype=np.int64)
+    for row in range(n):
+        starts[member[row] + 1] += 1
+    for m in range(n_members):
+        starts[m + 1] += starts[m]
+    filled = starts[:-1].copy()
+    for row in range(n):
+        order[filled[member[row]]] = row
+        filled[member[row]] += 1
+    n_chunks = 0
+    for m in range(n_members):
+        for lo in range(starts[m], starts[m + 1], ROWS_PER_CHUNK):
+            chunks[n_chunks, 0], chunks[n_chunks, 1], chunks[n_chunks, 2] = m, lo, min(lo + ROWS_PER_CHUNK, starts[m + 1])
+            n_chunks += 1
+    return n_chunks
+
+
+def max_chunks(n_envs: int, n_members: int) -> int:
+    return n_envs // ROWS_PER_CHUNK + n_members
+
+
+def scratch_rows(n_states: int, n_eta: int, n_stations: int, substeps: int) -> int:
+    """Rows of a chunk's scratch block (see ``_advance_chunk``); one column per env."""
+    n_v = n_states - 3
+    return n_v + 3 * substeps + 2 + n_v + 3 + 2 + 2 + n_eta + n_stations + 2 + n_v
+
+
+@numba.njit(cache=True, inline="always")
+def _accumulate(
+    params: FloatArray, m: int, layout: np.ndarray, field: int, work: FloatArray, flat: FloatArray, in_row: int, out_row: int
+) -> None:
+    """work[out_row + i, c] += sum_k M[k, i] work[in_row + k, c] for the (n_in, n_out) field M
+    of member m, one env per column; ``flat`` is ``work`` raveled. Plain indices, no array views: a view costs a
+    reference count, which would dominate the step of one env.
+
+    Every element adds its products in increasing k whichever loop is inner, so a batch and
+    a single env give bit-identical results.
+    """
+    offset, n_in, n_out = layout[field, 0], layout[field, 1], layout[field, 2]
+    width = work.shape[1]
+    if width == 1:  # one env: the rows are consecutive elements of flat, vectorise over outputs
+        for k in range(n_in):
+            value = flat[in_row + k]
+            base = offset + k * n_out
+            for i in range(n_out):
+                flat[out_row + i] += params[m, base + i] * value
+        return
+    if width < 8:
+        for c in range(width):
+            for k in range(n_in):
+                value = work[in_row + k, c]
+                base = offset + k * n_out
+                for i in range(n_out):
+                    work[out_row + i, c] += params[m, base + i] * value
+        return
+    # Vectorise over envs, four inputs per pass over the outputs (fewer loads and stores).
+    k = 0
+    while k + 4 <= n_in:
+        for i in range(n_out):
+            w0 = params[m, offset + k * n_out + i]
+            w1 = params[m, offset + (k + 1) * n_out + i]
+            w2 = params[m, offset + (k + 2) * n_out + i]
+            w3 = params[m, offset + (k + 3) * n_out + i]
+            o, r = out_row + i, in_row + k
+            for c in range(width):
+                work[o, c] = (((work[o, c] + w0 * work[r, c]) + w1 * work[r + 1, c]) + w2 * work[r + 2, c]) + w3 * work[r + 3, c]
+        k += 4
+    while k < n_in:
+        for i in range(n_out):
+            weight = params[m, offset + k * n_out + i]
+            for c in range(width):
+                work[out_row + i, c] += weight * work[in_row + k, c]
+        k += 1
+
+
+@numba.njit(cache=True)
+def _advance_chunk(
+    member_params: FloatArray,
+    layout: np.ndarray,
+    shared: FloatArray,
+    floats: FloatArray,
+    ints: np.ndarray,
+    noise: FloatArray,
+    actions: FloatArray,
+    order: np.ndarray,
+    lo: int,
+    hi: int,
+    m: int,
+    scratch: FloatArray,
+    observation: np.ndarray,
+    out: FloatArray,
+) -> int:
+    """Advance the envs order[lo:hi] (all of dispersion member m) one control step, one env
+    per column of a scratch block; returns how many used up their noise block."""
+    width = hi - lo
+    n_sub = int(shared[SUBSTEPS])
+    n_states = floats.shape[1] - N_EXTRA_COLUMNS
+    n_v = n_states - 3
+    n_eta, n_stations = layout[LOADS, 1], layout[LOADS, 2]
+    n_defl = int(shared[N_DEFLECTION_STATIONS])
+    # Scratch rows: vehicle states | servo history | inputs u | new vehicle states, new servo
+    # (together the new state, vehicle first) | measured | limit times | eta | stations | peaks
+    # | vehicle states after a limited step.
+    vehicle, history = 0, n_v
+    inputs = history + 3 * n_sub
+    new = inputs + 2
+    servo = new + n_v
+    measured = servo + 3
+    limit_time = measured + 2
+    eta = limit_time + 2
+    stations = eta + n_eta
+    peaks = stations + n_stations
+    limited = peaks + 2
+    flat = scratch[: (limited + n_v) * width]
+    work = flat.reshape((limited + n_v, width))
+
+    # Gather states and inputs u = (eps_cmd, alpha_turb); zero the accumulators.
+    g_col = n_states + GUST_COLUMN
+    for c in range(width):
+        row = order[lo + c]
+        for i in range(n_v):
+            work[vehicle + i, c] = floats[row, i if i < EPS_DDOT else i + 3]
+        for i in range(3):
+            work[servo + i, c] = floats[row, SERVO_STATES[i]]
+        work[inputs, c] = min(max(actions[row], -1.0), 1.0) * shared[ACTION_SCALE_RAD]  # actions are clipped
+        gust_m_s = floats[row, g_col] * shared[GUST_OUTPUT] + floats[row, g_col + 1] * shared[GUST_OUTPUT + 1]
+        work[inputs + 1, c] = gust_m_s / shared[VELOCITY_M_S]  # Section VI: Delta alpha_t = Delta w / u0
+    for first, stop in ((new, new + n_v), (measured, eta), (stations, peaks + 2)):
+        for i in range(first * width, stop * width):
+            flat[i] = 0.0
+
+    # Servo sub-steps (Eq. [15]) with the limits as stops; their trajectory drives the vehicle.
+    limits = (shared[MAX_DEFLECTION_RAD], shared[MAX_RATE_RAD_S])
+    sub_dt_s = shared[DT_S] / n_sub
+    for j in range(n_sub):
+        h = history + 3 * j
+        for c in range(width):
+            s0, s1, s2 = work[servo, c], work[servo + 1, c], work[servo + 2, c]
+            work[h, c], work[h + 1, c], work[h + 2, c] = s0, s1, s2
+            s0, s1, s2, on_deflection, on_rate = _servo_substep(member_params, m, layout, (s0, s1, s2), work[inputs, c], limits)
+            work[servo, c], work[servo + 1, c], work[servo + 2, c] = s0, s1, s2
+            work[limit_time, c] += sub_dt_s if on_deflection else 0.0
+            work[limit_time + 1, c] += sub_dt_s if on_rate else 0.0
+    # The vehicle: the full-step ZOH, exact for an env that met no limit; an env that did
+    # takes the sub-step sum (the same ZOH composed, with the stopped servo trajectory).
+    _accumulate(member_params, m, layout, VEHICLE_PHI_T, work, flat, vehicle, new)
+    _accumulate(member_params, m, layout, VEHICLE_SERVO_T, work, flat, history, new)  # s_0
+    _accumulate(member_params, m, layout, VEHICLE_GAMMA_T, work, flat, inputs, new)
+    any_limited = False
+    for c in range(width):
+        any_limited = any_limited or work[limit_time, c] > 0.0 or work[limit_time + 1, c] > 0.0
+    if any_limited:
+        for i in range(limited * width, (limited + n_v) * width):
+            flat[i] = 0.0
+        _accumulate(member_params, m, layout, LIMITED_PHI_T, work, flat, vehicle, limited)
+        _accumulate(member_params, m, layout, LIMITED_SERVO_T, work, flat, history, limited)
+        _accumulate(member_params, m, layout, LIMITED_GAMMA_T, work, flat, inputs, limited)
+        for c in range(width):
+            if work[limit_time, c] > 0.0 or work[limit_time + 1, c] > 0.0:
+                for i in range(n_v):
+                    work[new + i, c] = work[limited + i, c]
+
+    # Sensors (Eqs. [53]-[54]) and loads (Eq. [13]; M = EI dpsi/dx over the yield moment).
+    _accumulate(member_params, m, layout, SENSOR_T, work, flat, new, measured)
+    for e in range(n_eta):
+        for c in range(width):
+            work[eta + e, c] = work[new + FIRST_MODAL_STATE - 3 + 1 + 2 * e, c]
+    _accumulate(member_params, m, layout, LOADS, work, flat, eta, stations)
+    for k in range(n_defl):
+        for c in range(width):
+            work[peaks, c] = max(work[peaks, c], abs(work[stations + k, c]))
+    for k in range(n_defl, n_stations):
+        for c in range(width):
+            work[peaks + 1, c] = max(work[peaks + 1, c], abs(work[stations + k, c]))
+
+    # Per env: turbulence, clock, reward, episode end, observation, outputs.
+    scalars = layout[MEMBER_SCALARS, 0]
+    qbar_pa, engine_inertia_kg_m2 = member_params[m, scalars], member_params[m, scalars + 1]
+    exhausted = 0
+    for c in range(width):
+        row = order[lo + c]
+        for k in range(n_states):  # scratch order (vehicle, then servo) back to state order
+            floats[row, k] = work[new + (k if k < EPS_DDOT else (n_v + k - EPS_DDOT if k <= EPS else k - 3)), c]
+        position = ints[row, NOISE_POSITION]
+        ints[row, NOISE_POSITION] = position + 1
+        exhausted += 1 if position + 1 >= noise.shape[0] else 0
+        gust_0, gust_1 = floats[row, g_col], floats[row, g_col + 1]
+        t, q = GUST_TRANSITION_T, GUST_NOISE_T  # Dryden: one exact step from the env's noise block
+        floats[row, g_col] = (
+            gust_0 * shared[t]
+            + gust_1 * shared[t + 2]
+            + noise[position, row, 0] * shared[q]
+            + noise[position, row, 1] * shared[q + 2]
+        )
+        floats[row, g_col + 1] = (
+            gust_0 * shared[t + 1]
+            + gust_1 * shared[t + 3]
+            + noise[position, row, 0] * shared[q + 1]
+            + noise[position, row, 1] * shared[q + 3]
+        )
+        gust_m_s = floats[row, g_col] * shared[GUST_OUTPUT] + floats[row, g_col + 1] * shared[GUST_OUTPUT + 1]
+        alpha_turb_next = gust_m_s / shared[VELOCITY_M_S]
+
+        ints[row, STEP_COUNT] += 1
+        floats[row, n_states + LIMIT_TIME_COLUMN] += work[limit_time, c]
+        floats[row, n_states + LIMIT_TIME_COLUMN + 1] += work[limit_time + 1, c]
+        time_s = ints[row, STEP_COUNT] * shared[DT_S]
+        command = _command_rad(shared, floats, row, n_states, time_s)
+        alpha, theta, q_rad_s = floats[row, 0], floats[row, 1], floats[row, 2]
+        eps_ddot, eps_dot, eps = floats[row, EPS_DDOT], floats[row, EPS_DOT], floats[row, EPS]
+        engine_moment_n_m = engine_inertia_kg_m2 * eps_ddot  # M_e = I_e eps_ddot
+        qbar_alpha = qbar_pa * (alpha + alpha_turb_next)
+        load_fraction = work[peaks + 1, c]
+
+        # Reward r = exp(-c) (RewardWeights) and episode end.
+        action = min(max(actions[row], -1.0), 1.0)
+        error = command - theta
+        previous_action = floats[row, n_states + PREVIOUS_ACTION_COLUMN]
+        cost = (
+            shared[W_TRACKING] * (error / shared[ERROR_REFERENCE_RAD]) ** 2
+            + shared[W_EFFORT] * action**2
+            + shared[W_RATE] * (action - previous_action) ** 2
+            + shared[W_LOAD] * (load_fraction / shared[LOAD_FRACTION_REFERENCE]) ** 2
+            + shared[W_ACTUATOR] * (engine_moment_n_m / shared[ACTUATOR_MOMENT_REFERENCE_N_M]) ** 2
+        )
+        reward = math.exp(-cost)
+        finite = True
+        for k in range(n_states):
+            finite = finite and math.isfinite(floats[row, k])
+        diverged = (not finite) or abs(error) > shared[DIVERGENCE_RAD]
+        broke_up = finite and load_fraction > 1.0
+        terminated = diverged or broke_up
+        if terminated:
+            reward -= shared[TERMINATION_PENALTY]
+        if not math.isfinite(reward):
+            reward = -shared[TERMINATION_PENALTY]
+        truncated = (not terminated) and ints[row, STEP_COUNT] >= shared[MAX_STEPS]
+        floats[row, n_states + PREVIOUS_ACTION_COLUMN] = action
+
+        sensor_error = shared[SENSOR_BIAS_RAD] + shared[SENSOR_NOISE_RAD] * noise[position, row, 2]
+        theta_meas = work[measured, c] + sensor_error
+        q_meas = work[measured + 1, c] + sensor_error
+        if shared[FULL_OBSERVATION] > 0.0:
+            for k in range(n_states):
+                observation[row, k] = floats[row, k]
+            observation[row, n_states] = floats[row, g_col]
+            observation[row, n_states + 1] = floats[row, g_col + 1]
+            observation[row, n_states + 2] = command
+            observation[row, n_states + 3] = action
+        else:
+            observation[row, 0] = command - theta_meas
+            observation[row, 1] = q_meas
+            observation[row, 2] = command
+            observation[row, 3] = action
+
+        deflection_time, rate_time = work[limit_time, c], work[limit_time + 1, c]
+        # The output row, in OUTPUT_NAMES order (one store each: a tuple indexed in a loop would branch).
+        out[row, 0] = time_s  # time_s
+        out[row, 1] = theta  # theta_rad
+        out[row, 2] = command  # theta_cmd_rad
+        out[row, 3] = alpha  # alpha_rad
+        out[row, 4] = q_rad_s  # q_rad_s
+        out[row, 5] = theta_meas  # theta_meas_rad
+        out[row, 6] = q_meas  # q_meas_rad_s
+        out[row, 7] = eps  # eps_rad
+        out[row, 8] = eps_dot  # eps_dot_rad_s
+        out[row, 9] = eps_ddot  # eps_ddot_rad_s2
+        out[row, 10] = work[inputs, c]  # eps_cmd_rad
+        out[row, 11] = work[inputs + 1, c]  # alpha_turb_rad
+        out[row, 12] = gust_m_s  # gust_m_s
+        out[row, 13] = work[peaks, c]  # peak_deflection_m
+        out[row, 14] = load_fraction  # load_fraction
+        out[row, 15] = engine_moment_n_m  # engine_moment_n_m
+        out[row, 16] = qbar_alpha  # qbar_alpha_pa_rad
+        out[row, 17] = deflection_time  # time_on_deflection_limit_s
+        out[row, 18] = rate_time  # time_on_rate_limit_s
+        out[row, 19] = 1.0 if deflection_time > 0.0 else 0.0  # cost_deflection_limit
+        out[row, 20] = 1.0 if rate_time > 0.0 else 0.0  # cost_rate_limit
+        out[row, 21] = load_fraction  # cost_load
+        out[row, 22] = reward  # reward
+        out[row, 23] = 1.0 if terminated else 0.0  # terminated
+        out[row, 24] = 1.0 if truncated else 0.0  # truncated
+        out[row, 25] = 1.0 if broke_up else 0.0  # broke_up
+    return exhausted
+
+
+@numba.njit(cache=True)
+def _step_serial(
+    member_params: FloatArray,
+    layout: np.ndarray,
+    shared: FloatArray,
+    floats: FloatArray,
+    ints: np.ndarray,
+    noise: FloatArray,
+    order: np.ndarray,
+    chunks: np.ndarray,
+    scratch: FloatArray,
+    actions: FloatArray,
+    observation: np.ndarray,
+    out: FloatArray,
+) -> int:
+    n_chunks = _plan_chunks(ints[:, MEMBER], member_params.shape[0], order, chunks)
+    exhausted = 0
+    for index in range(n_chunks):
+        m, lo, hi = chunks[index, 0], chunks[index, 1], chunks[index, 2]
+        exhausted += _advance_chunk(
+            member_params, layout, shared, floats, ints, noise, actions, order, lo, hi, m, scratch[0], observation, out
+        )  # fmt: skip
+    return exhausted
+
+
+@numba.njit(cache=True, parallel=True)
+def _step_parallel(
+    member_params: FloatArray,
+    layout: np.ndarray,
+    shared: FloatArray,
+    floats: FloatArray,
+    ints: np.ndarray,
+    noise: FloatArray,
+    order: np.ndarray,
+    chunks: np.ndarray,
+    scratch: FloatArray,
+    actions: FloatArray,
+    observation: np.ndarray,
+    out: FloatArray,
+) -> int:
+    n_chunks = _plan_chunks(ints[:, MEMBER], member_params.shape[0], order, chunks)
+    exhausted = 0
+    for index in numba.prange(n_chunks):
+        m, lo, hi = chunks[index, 0], chunks[index, 1], chunks[index, 2]
+        work = scratch[numba.get_thread_id()]
+        exhausted += _advance_chunk(
+            member_params, layout, shared, floats, ints, noise, actions, order, lo, hi, m, work, observation, out
+        )  # fmt: skip
+    return exhausted
+
+
+class BatchState(NamedTuple):
+    """The mutable per-env arrays the kernel advances in place (the core's attributes view them)."""
+
+    floats: FloatArray  # (n_env, n_states + N_EXTRA_COLUMNS): x, gust, previous action, limit times, onset, amplitude
+    ints: np.ndarray  # (n_env, 3) int64: step count, dispersion member, noise position
+    noise: FloatArray  # (block, n_env, 3) standard normals: 2 turbulence, 1 sensor
+
+
+class Workspace(NamedTuple):
+    """Scratch the kernel reuses from step to step (no allocation per step)."""
+
+    order: np.ndarray  # (n_env,) int64 envs by member
+    chunks: np.ndarray  # (max_chunks, 3) int64
+    scratch: FloatArray  # (n_threads, ROWS_PER_CHUNK * scratch_rows)
+
+    @classmethod
+    def for_batch(cls, n_envs: int, n_members: int, n_states: int, n_eta: int, n_stations: int, substeps: int) -> Workspace:
+        threads = numba.get_num_threads() if n_envs >= PARALLEL_FROM_ENVS else 1
+        return cls(
+            np.zeros(n_envs, dtype=np.int64),
+            np.zeros((max_chunks(n_envs, n_members), 3), dtype=np.int64),
+            np.zeros((threads, ROWS_PER_CHUNK * scratch_rows(n_states, n_eta, n_stations, substeps))),
+        )
+
+
+def bind_step(data: KernelData, state: BatchState, work: Workspace) -> Callable[[FloatArray, np.ndarray, FloatArray], int]:
+    """The step of one batch as ``step(actions, observation, out) -> n_exhausted``, its fixed
+    arrays bound once (each call then passes three arrays to the compiled function).
+
+    ``actions`` (n_env,) float64 normalised swivel commands; ``observation`` (n_env, n_obs)
+    float32 and ``out`` (n_env, N_OUTPUTS) (OUTPUT_NAMES) are written; the return value counts
+    the envs that used up their noise block (the caller refills them from their generators).
+    """
+    n_envs = state.floats.shape[0]
+    threads = work.scratch.shape[0]
+    kernel = _step_serial
+    if n_envs >= PARALLEL_FROM_ENVS:
+        kernel = _step_parallel
+        if threads < numba.get_num_threads():  # one scratch row per thread, or threads would share it
+            raise RuntimeError(f"numba runs {numba.get_num_threads()} threads; the workspace has {threads}")
+    return functools.partial(kernel, *data, *state, *work)

@@ -1,0 +1,152 @@
+"""The compiled step (kernel.py): equal to the numpy reference, to continuous time, and to
+itself across batch sizes and threads."""
+
+from __future__ import annotations
+
+import pickle
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import scipy.signal
+
+import flexlaunch_env  # noqa: F401 - registers FlexLaunch-v0
+from flexlaunch_env import kernel
+from flexlaunch_env.core import NOISE_BLOCK, LauncherCore, make_config
+from flexlaunch_env.env import FlexLaunchVectorEnv
+
+CASES = [
+    {},  # the design card's vehicle: gyro at 21.5 m, spring-mass sloshing, moderate turbulence
+    {"preset": "fig15"},
+    {"preset": "fig8"},  # rigid: no modal states, no loads
+    {"observation": "full", "sensor_noise_rad": 1e-4, "sensor_bias_rad": 2e-4, "turbulence": "severe"},
+    {"command": "schedule", "command_schedule": ((0.0, 1.0), (0.3, -2.0))},
+    {"dispersion": 1.0, "dispersion_pool": 5, "command": "random_step"},
+    {"n_bending_modes": 2, "sloshing": "paper", "sensor": "ideal", "substeps": 3, "control_rate_hz": 50.0},
+    {"max_rate_deg_s": 20.0, "max_deflection_deg": 2.0, "divergence_deg": 5.0},
+]
+
+
+def _assert_steps_agree(compiled: tuple, reference: tuple) -> None:
+    observation, reward, terminated, truncated, info = compiled
+    np.testing.assert_allclose(observation, reference[0], rtol=1e-6, atol=1e-9)  # float32
+    np.testing.assert_allclose(reward, reference[1], rtol=1e-9, atol=1e-12)
+    np.testing.assert_array_equal(terminated, reference[2])
+    np.testing.assert_array_equal(truncated, reference[3])
+    assert info.keys() == reference[4].keys()
+    for key, value in reference[4].items():
+        if key == "termination":
+            np.testing.assert_array_equal(info[key], value)
+        else:
+            np.testing.assert_allclose(info[key], value, rtol=1e-8, atol=1e-12, err_msg=key)
+
+
+@pytest.mark.parametrize("options", CASES, ids=[str(case) for case in CASES])
+def test_compiled_step_equals_numpy_reference(options):
+    """Full-swing random actions held for 8 steps (the servo meets its limits), short
+    episodes that end and reset, every option that reaches the step: the compiled step and
+    the numpy reference agree in observations, rewards, flags and every signal."""
+    n, seed = 7, 3
+    common = {"episode_length_s": 0.6, **options}
+    compiled = FlexLaunchVectorEnv(num_envs=n, **common)
+    reference = FlexLaunchVectorEnv(num_envs=n, backend="numpy", **common)
+    np.testing.assert_array_equal(compiled.reset(seed=seed)[0], reference.reset(seed=seed)[0])
+    rng = np.random.default_rng(seed)
+    limited = 0.0
+    for step in range(150):
+        if step % 8 == 0:  # held full-swing commands: the servo's response outruns its limits
+            actions = rng.uniform(-1.5, 1.5, (n, 1))
+        result = compiled.step(actions)
+        _assert_steps_agree(result, reference.step(actions))
+        limited += result[4]["cost_rate_limit"].sum()
+    assert limited > 50  # the limits were exercised
+
+
+def test_output_names_are_the_reference_signals():
+    core = LauncherCore(make_config(), 1)
+    core.reset_rows(np.array([0]), [0])
+    assert tuple(core.initial_signals()) == kernel.SIGNAL_NAMES
+
+
+def test_batch_results_do_not_depend_on_batch_size_or_threads():
+    """Sub-env i of a 300-env batch (chunks spread over threads, a dispersion pool) is
+    bit-identical to a one-env batch seeded alike: the kernel's sums run in one order."""
+    n, seed = 300, 10
+    options = {"dispersion": 1.0, "dispersion_pool": 3, "command": "random_step", "episode_length_s": 0.3}
+    batch = FlexLaunchVectorEnv(num_envs=n, **options)
+    assert n >= kernel.PARALLEL_FROM_ENVS
+    batch.reset(seed=seed)
+    picks = (0, 1, 37, 299)
+    singles = {i: FlexLaunchVectorEnv(num_envs=1, **options) for i in picks}
+    for i, env in singles.items():
+        env.reset(seed=seed + i)
+    rng = np.random.default_rng(0)
+    for _ in range(45):
+        actions = rng.uniform(-1.2, 1.2, (n, 1))
+        observation, reward, terminated, _, info = batch.step(actions)
+        for i, env in singles.items():
+            single_obs, single_reward, single_terminated, _, single_info = env.step(actions[i : i + 1])
+            np.testing.assert_array_equal(observation[i], single_obs[0])
+            assert reward[i] == single_reward[0] and terminated[i] == single_terminated[0]
+            for key in kernel.SIGNAL_NAMES:
+                assert info[key][i] == single_info[key][0], key
+
+
+def test_compiled_response_equals_continuous_model_below_the_limits():
+    """No turbulence, small commands: the env's states follow scipy.signal.lsim of the
+    continuous model (ZOH input) to 1e-6 of each state's range."""
+    core = LauncherCore(make_config(turbulence="none"), 1)
+    core.reset_rows(np.array([0]), [0])
+    model = core.model
+    rng = np.random.default_rng(5)
+    steps = 200
+    actions = 0.03 * rng.uniform(-1, 1, steps)
+    states = [core.x[0].copy()]
+    for action in actions[:-1]:
+        result = core.step(np.array([action]))
+        assert result.signals[0, kernel.SIGNAL_NAMES.index("time_on_rate_limit_s")] == 0.0
+        states.append(core.x[0].copy())
+    time = np.arange(steps) * core.config.dt_s
+    inputs = np.column_stack([actions * core.action_scale_rad, np.zeros(steps)])
+    system = scipy.signal.StateSpace(model.A, model.B, np.eye(model.n_states), np.zeros((model.n_states, 2)))
+    _, _, reference = scipy.signal.lsim(system, inputs, time, interp=False)
+    scale = np.max(np.abs(reference), axis=0) + 1e-300
+    np.testing.assert_allclose(np.array(states) / scale, reference / scale, atol=1e-6)
+
+
+def test_step_before_reset_raises():
+    core = LauncherCore(make_config(), 2)
+    core.reset_rows(np.array([0]), [0])  # one env of two
+    with pytest.raises(RuntimeError, match="before every env of the batch was reset"):
+        core.step(np.zeros(2))
+    assert core.noise_position[1] == NOISE_BLOCK
+
+
+def test_noise_blocks_refill_identically():
+    """Past a noise block's end both paths draw the next block from the env's generator."""
+    common = {"episode_length_s": 2 * NOISE_BLOCK / 100.0 + 1.0}
+    compiled = FlexLaunchVectorEnv(num_envs=2, **common)
+    reference = FlexLaunchVectorEnv(num_envs=2, backend="numpy", **common)
+    compiled.reset(seed=1)
+    reference.reset(seed=1)
+    actions = np.zeros((2, 1))
+    for _ in range(NOISE_BLOCK + 5):
+        a, b = compiled.step(actions)[4]["gust_m_s"], reference.step(actions)[4]["gust_m_s"]
+    np.testing.assert_allclose(a, b, rtol=1e-9)
+
+
+def test_pickled_env_keeps_its_state_views():
+    """Unpickled, the core's named arrays still view the arrays the compiled step advances,
+    so a reset after unpickling reaches the dynamics."""
+    env = gym.make("FlexLaunch-v0")
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step(np.array([0.3], dtype=np.float32))
+    clone = pickle.loads(pickle.dumps(env))
+    core = clone.unwrapped.core
+    assert np.shares_memory(core.x, core.state.floats) and np.shares_memory(core.step_count, core.state.ints)
+    for seeded in (env, clone):
+        seeded.reset(seed=7)
+    for _ in range(20):
+        action = np.array([0.5], dtype=np.float32)
+        np.testing.assert_array_equal(env.step(action)[0], clone.step(action)[0])
