@@ -20,7 +20,9 @@ def _parser() -> argparse.ArgumentParser:
     speed = commands.add_parser("speed", help="steps/s of FlexLaunch-v0 and its vector env against Pendulum-v1 and CartPole-v1")
     speed.add_argument("--json", type=Path, default=None, help="write the measurements to this JSON file")
     speed.add_argument("--steps", type=int, default=5000, help="single-env steps per measurement (default 5000)")
-    speed.add_argument("--vector-steps", type=int, default=200, help="vector-env steps per measurement (default 200)")
+    speed.add_argument(
+        "--vector-steps", type=int, default=1100, help="vector-env steps per measurement (default 1100: past one episode)"
+    )
     bench = commands.add_parser("benchmark", help="PD, filtered PD and the shipped RL policy on the scenario matrix")
     bench.add_argument(
         "--out", type=Path, default=Path("results/benchmark"), help="output directory (default: results/benchmark)"

@@ -4,10 +4,11 @@ One :class:`LauncherCore` holds n_env launchers of one configuration: their stat
 turbulence processes, their pitch commands, their clocks. The single env is this with
 n_env = 1, so a vector env and N single envs seeded alike step identically.
 
-Random numbers: each env owns a ``numpy.random.Generator`` (seeded at reset) from which it
-draws, at reset, its command and its turbulence initial state, and then turbulence noise in
-blocks of ``NOISE_BLOCK`` steps; a block is refilled when used up, so batching costs no
-per-env Python work on most steps and the stream per env does not depend on the batch.
+Random numbers: each env owns a ``numpy.random.Generator``, re-created by a seeded reset and
+continued by an unseeded one. At every reset it draws the env's dispersion member, command,
+turbulence initial state and the seed of the env's xoshiro256++ stream (``noise.py``), from
+which the step draws the turbulence and sensor noise. So no step calls numpy's generators,
+and an env's numbers do not depend on the batch it is in.
 """
 
 from __future__ import annotations
@@ -24,12 +25,13 @@ from flexlaunch_env import kernel
 from flexlaunch_env.beam import FloatArray
 from flexlaunch_env.kernel import SIGNAL_NAMES, BatchState, KernelData, Workspace, member_fields
 from flexlaunch_env.loads import LoadModel
+from flexlaunch_env.noise import STATE_WORDS, normal_pairs, seed_state
 from flexlaunch_env.simulator import EPS, EPS_DDOT, EPS_DOT, ActuatorLimits, DiscreteLauncher, StepReport
 from flexlaunch_env.statespace import LinearModel, ModelConfig, build_linear_model
 from flexlaunch_env.turbulence import DrydenVertical, sigma_w_for
 from flexlaunch_env.vehicle import Vehicle, load_vehicle
 
-NOISE_BLOCK = 256
+ALL_ROWS = slice(None)  # default row index of the per-env signal helpers
 SENSORS = ("ideal", "gyro")
 OBSERVATIONS = ("sensed", "full")
 COMMAND_KINDS = ("step", "random_step", "schedule")
@@ -319,11 +321,9 @@ class LauncherCore:
         # Per-env arrays live packed in the compiled step's state; the attributes named in
         # _STATE_VIEWS are views into it, and every update writes through them in place.
         floats = np.zeros((n_envs, n_x + kernel.N_EXTRA_COLUMNS))
-        ints = np.zeros((n_envs, 3), dtype=np.int64)
-        ints[:, kernel.NOISE_POSITION] = NOISE_BLOCK  # no noise drawn before reset
-        # noise (block, n_env, 3): 2 turbulence + 1 sensor per step; envs side by side, as they
-        # usually draw from the same position.
-        self.state = BatchState(floats, ints, np.zeros((NOISE_BLOCK, n_envs, 3)))
+        ints = np.zeros((n_envs, 2), dtype=np.int64)
+        ints[:, kernel.STEP_COUNT] = -1  # not reset yet
+        self.state = BatchState(floats, ints, np.zeros((n_envs, STATE_WORDS), dtype=np.uint64))
         self.generators: list[np.random.Generator] = [np.random.default_rng() for _ in range(n_envs)]
         self._member_qbar_pa = np.array([m.model.vehicle.flight.dynamic_pressure_pa for m in self.members])
         self.kernel_data = self._kernel_data()
@@ -343,13 +343,12 @@ class LauncherCore:
         "amplitude_rad",
         "step_count",
         "member",
-        "noise_position",
-        "noise",
+        "streams",
         "_compiled_step",
     )
 
     def _bind_state(self) -> None:
-        floats, ints, noise = self.state
+        floats, ints, streams = self.state
         n_x = self.model.n_states
         self.x = floats[:, :n_x]
         self.gust = floats[:, n_x + kernel.GUST_COLUMN : n_x + kernel.GUST_COLUMN + 2]
@@ -359,8 +358,7 @@ class LauncherCore:
         self.amplitude_rad = floats[:, n_x + kernel.AMPLITUDE_COLUMN]
         self.step_count = ints[:, kernel.STEP_COUNT]
         self.member = ints[:, kernel.MEMBER]
-        self.noise_position = ints[:, kernel.NOISE_POSITION]
-        self.noise = noise
+        self.streams = streams
         self._compiled_step = kernel.bind_step(self.kernel_data, self.state, self.workspace)
 
     def __getstate__(self) -> dict[str, Any]:
@@ -434,7 +432,7 @@ class LauncherCore:
 
     # ------------------------------------------------------------------ reset
     def reset_rows(self, rows: np.ndarray, seeds: Sequence[int | None] | None = None) -> None:
-        """Reset the given envs; a seed re-creates that env's generator."""
+        """Reset the given envs; a seed re-creates that env's generator, None continues it."""
         for position, row in enumerate(rows):
             seed = None if seeds is None else seeds[position]
             if seed is not None:
@@ -456,48 +454,39 @@ class LauncherCore:
             self.amplitude_rad[row] = math.radians(config.pitch_command_deg)
             self.onset_s[row] = 0.0
         self.gust[row] = self.gust_stationary_factor @ rng.standard_normal(2)
-        self._refill_noise(row)
-
-    def _refill_noise(self, row: int) -> None:
-        self.noise[:, row] = self.generators[row].standard_normal((NOISE_BLOCK, 3))
-        self.noise_position[row] = 0
+        self.streams[row] = seed_state(rng)
 
     # ------------------------------------------------------------------ signals
-    def time_s(self) -> FloatArray:
-        return self.step_count.astype(np.float64) * self.config.dt_s
+    def time_s(self, rows: Any = ALL_ROWS) -> FloatArray:
+        return self.step_count[rows].astype(np.float64) * self.config.dt_s
 
-    def command_rad(self, time_s: FloatArray) -> FloatArray:
+    def command_rad(self, time_s: FloatArray, rows: Any = ALL_ROWS) -> FloatArray:
         if self.config.command == "schedule":
             times = np.array([pair[0] for pair in self.config.command_schedule])
             values = np.radians([pair[1] for pair in self.config.command_schedule])
             index = np.searchsorted(times, time_s, side="right") - 1
             return np.where(index >= 0, values[np.clip(index, 0, None)], 0.0)
-        return np.where(time_s >= self.onset_s - 1e-12, self.amplitude_rad, 0.0)
+        return np.where(time_s >= self.onset_s[rows] - 1e-12, self.amplitude_rad[rows], 0.0)
 
-    def alpha_turb_rad(self) -> FloatArray:
+    def alpha_turb_rad(self, rows: Any = ALL_ROWS) -> FloatArray:
         """Section VI: Delta alpha_t = Delta w / u0."""
-        return self.gust_m_s() / self.vehicle.flight.velocity_m_s
+        return self.gust_m_s(rows) / self.vehicle.flight.velocity_m_s
 
-    def gust_m_s(self) -> FloatArray:
+    def gust_m_s(self, rows: Any = ALL_ROWS) -> FloatArray:
         """Vertical gust w per env; summed in the compiled step's order, so batch size does not round it."""
-        return self.gust[:, 0] * self.gust_output[0] + self.gust[:, 1] * self.gust_output[1]
+        gust = self.gust[rows]
+        return gust[:, 0] * self.gust_output[0] + gust[:, 1] * self.gust_output[1]
 
     def _current_noise(self) -> FloatArray:
-        first = self.noise_position[0]
-        if (self.noise_position == first).all():  # usual case: all envs at the same position
-            noise = self.noise[first]
-        else:
-            noise = self.noise[self.noise_position, np.arange(self.n_envs)]
-        self.noise_position += 1
-        if self.noise_position.max() >= NOISE_BLOCK:
-            noise = noise.copy()  # the refill below overwrites the block this view points into
-            for row in np.nonzero(self.noise_position >= NOISE_BLOCK)[0]:
-                self._refill_noise(int(row))
-        return noise
+        """This step's standard normals (n_env, 3) from each env's stream, as the compiled step
+        draws them: 2 for the turbulence, then 1 for the sensors (drawn only with sensor noise)."""
+        gust = normal_pairs(self.streams)
+        sensor = normal_pairs(self.streams)[:, 0] if self.config.sensor_noise_rad > 0.0 else np.zeros(self.n_envs)
+        return np.column_stack([gust, sensor])
 
-    def measurements(self, sensor_noise: FloatArray, exact: FloatArray | None = None) -> FloatArray:
-        """(theta_meas, q_meas), shape (n_env, 2), with optional noise and bias on both."""
-        measured = self.x @ self.sensor_t if exact is None else exact
+    def measurements(self, sensor_noise: FloatArray, exact: FloatArray | None = None, rows: Any = ALL_ROWS) -> FloatArray:
+        """(theta_meas, q_meas), shape (n_rows, 2), with optional noise and bias on both."""
+        measured = self.x[rows] @ self.sensor_t if exact is None else exact
         if self.config.sensor_bias_rad:
             measured = measured + self.config.sensor_bias_rad
         if self.config.sensor_noise_rad > 0.0:
@@ -508,7 +497,7 @@ class LauncherCore:
     def step(self, action: FloatArray) -> StepResult:
         """Advance every env one control step under normalised actions (n_env,) float64."""
         if not self._every_env_reset:
-            if (self.noise_position >= NOISE_BLOCK).any():
+            if (self.step_count < 0).any():
                 raise RuntimeError("step() before every env of the batch was reset")
             self._every_env_reset = True
         if self.config.backend == "numpy":
@@ -520,9 +509,7 @@ class LauncherCore:
         observation = np.empty((self.n_envs, self.observation_size), dtype=np.float32)
         outputs = np.empty((self.n_envs, kernel.N_OUTPUTS))
         actions = np.ascontiguousarray(action, dtype=np.float64)
-        if self._compiled_step(actions, observation, outputs):
-            for row in np.nonzero(self.noise_position >= NOISE_BLOCK)[0]:
-                self._refill_noise(int(row))
+        self._compiled_step(actions, observation, outputs)
         return StepResult(observation, outputs)
 
     def step_reference(self, action: FloatArray) -> StepResult:
@@ -580,30 +567,34 @@ class LauncherCore:
             deflection_time[rows], rate_time[rows] = report.time_on_deflection_limit_s, report.time_on_rate_limit_s
         return x_next, outputs, StepReport(deflection_time, rate_time)
 
-    def observation(self, measured: FloatArray, command: FloatArray) -> FloatArray:
+    def observation(self, measured: FloatArray, command: FloatArray, rows: Any = ALL_ROWS) -> FloatArray:
         if self.config.observation == "sensed":
-            columns = [command - measured[:, 0], measured[:, 1], command, self.previous_action]
+            columns = [command - measured[:, 0], measured[:, 1], command, self.previous_action[rows]]
         else:
-            columns = [*self.x.T, *self.gust.T, command, self.previous_action]
+            columns = [*self.x[rows].T, *self.gust[rows].T, command, self.previous_action[rows]]
         return np.stack(columns, axis=1).astype(np.float32)
 
-    def initial_observation(self) -> FloatArray:
-        command = self.command_rad(self.time_s())
-        return self.observation(self.measurements(np.zeros(self.n_envs)), command)
+    def initial_observation(self, rows: Any = ALL_ROWS) -> FloatArray:
+        """Observations of the current (just reset) state of the given envs."""
+        command = self.command_rad(self.time_s(rows), rows)
+        zeros = np.zeros(self.step_count[rows].size)
+        return self.observation(self.measurements(zeros, rows=rows), command, rows)
 
-    def _patch_member_qbar(self, loads: dict[str, FloatArray], alpha_turb: FloatArray) -> None:
+    def _patch_member_qbar(self, loads: dict[str, FloatArray], alpha_turb: FloatArray, rows: Any = ALL_ROWS) -> None:
         """qbar alpha with each env's own (dispersed) dynamic pressure."""
         if len(self.members) > 1:
-            loads["qbar_alpha_pa_rad"] = self._member_qbar_pa[self.member] * (self.x[:, 0] + alpha_turb)
+            loads["qbar_alpha_pa_rad"] = self._member_qbar_pa[self.member[rows]] * (self.x[rows, 0] + alpha_turb)
 
-    def initial_signals(self) -> dict[str, FloatArray]:
-        """The signals of the current (just reset) state, as ``step`` reports them; no limits, zero command."""
-        zeros = np.zeros(self.n_envs)
-        alpha_turb = self.alpha_turb_rad()
-        loads = self.loads.evaluate(self.x, alpha_turb)  # the reset state has no deformation
-        self._patch_member_qbar(loads, alpha_turb)
-        measured = self.measurements(zeros)
-        return self.signals(measured, self.command_rad(self.time_s()), zeros, alpha_turb, loads, StepReport(zeros, zeros))
+    def initial_signals(self, rows: Any = ALL_ROWS) -> dict[str, FloatArray]:
+        """The signals of the current (just reset) state of the given envs, as ``step`` reports
+        them; no limits, zero swivel command."""
+        zeros = np.zeros(self.step_count[rows].size)
+        alpha_turb = self.alpha_turb_rad(rows)
+        loads = self.loads.evaluate(self.x[rows], alpha_turb)  # the reset state has no deformation
+        self._patch_member_qbar(loads, alpha_turb, rows)
+        measured = self.measurements(zeros, rows=rows)
+        command = self.command_rad(self.time_s(rows), rows)
+        return self.signals(measured, command, zeros, alpha_turb, loads, StepReport(zeros, zeros), rows)
 
     def signals(
         self,
@@ -613,10 +604,11 @@ class LauncherCore:
         alpha_turb: FloatArray,
         loads: dict[str, FloatArray],
         report: Any,
+        rows: Any = ALL_ROWS,
     ) -> dict[str, FloatArray]:
-        x = self.x.copy()  # a reset later in the step must not rewrite what this step reports
+        x = self.x[rows].copy()  # a reset later in the step must not rewrite what this step reports
         return {
-            "time_s": self.time_s(),
+            "time_s": self.time_s(rows),
             "theta_rad": x[:, 1],
             "theta_cmd_rad": command,
             "alpha_rad": x[:, 0],
@@ -628,7 +620,7 @@ class LauncherCore:
             "eps_ddot_rad_s2": x[:, EPS_DDOT],
             "eps_cmd_rad": eps_cmd,
             "alpha_turb_rad": alpha_turb,
-            "gust_m_s": self.gust_m_s(),
+            "gust_m_s": self.gust_m_s(rows),
             **loads,
             "time_on_deflection_limit_s": report.time_on_deflection_limit_s,
             "time_on_rate_limit_s": report.time_on_rate_limit_s,

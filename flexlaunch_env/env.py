@@ -110,12 +110,16 @@ class FlexLaunchEnv(gym.Env[np.ndarray, np.ndarray]):
         bound = self.core.observation_bounds()
         self.observation_space = spaces.Box(-bound, bound, dtype=np.float32)
         self.observation_names = self.core.observation_names()
+        self._core_seeded = False
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         if options:
             raise ValueError(f"reset options are not supported, got {sorted(options)}")
-        self.core.reset_rows(np.array([0]), [_child_seed(self.np_random)])
+        # A seeded (or first) reset re-creates the core's generator; later ones continue it.
+        reseed = seed is not None or not self._core_seeded
+        self.core.reset_rows(np.array([0]), [_child_seed(self.np_random) if reseed else None])
+        self._core_seeded = True
         return self.core.initial_observation()[0], {}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -200,11 +204,13 @@ class FlexLaunchVectorEnv(VectorEnv):
             if len(seed) != self.num_envs:
                 raise ValueError(f"got {len(seed)} seeds for {self.num_envs} envs")
             seeds = list(seed)
-        for row, value in enumerate(seeds):
-            if value is not None or not hasattr(self, "_seeded"):
+        first = not hasattr(self, "_seeded")
+        child: list[int | None] = []
+        for row, value in enumerate(seeds):  # as N single envs: seeded or first resets re-create
+            if value is not None or first:
                 self._env_generators[row], _ = gym.utils.seeding.np_random(value)
+            child.append(_child_seed(self._env_generators[row]) if value is not None or first else None)
         self._seeded = True
-        child = [_child_seed(generator) for generator in self._env_generators]
         self.core.reset_rows(np.arange(self.num_envs), child)
         self._autoreset[:] = False
         return self.core.initial_observation(), {}
@@ -216,10 +222,10 @@ class FlexLaunchVectorEnv(VectorEnv):
         terminated, truncated = result.terminated, result.truncated
         if self._autoreset.any():
             rows = np.nonzero(self._autoreset)[0]
-            self.core.reset_rows(rows, [_child_seed(self._env_generators[row]) for row in rows])
-            observation[rows] = self.core.initial_observation()[rows]
-            initial = self.core.initial_signals()
-            result.outputs[rows, :N_SIGNALS] = np.stack([initial[name][rows] for name in SIGNAL_NAMES], axis=1)
+            self.core.reset_rows(rows)  # an autoreset is an unseeded reset: the generators continue
+            observation[rows] = self.core.initial_observation(rows)
+            initial = self.core.initial_signals(rows)
+            result.outputs[rows, :N_SIGNALS] = np.stack([initial[name] for name in SIGNAL_NAMES], axis=1)
             reward[rows] = 0.0
             terminated[rows] = False
             truncated[rows] = False

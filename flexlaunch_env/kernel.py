@@ -33,6 +33,7 @@ import numba
 import numpy as np
 
 from flexlaunch_env.beam import FloatArray
+from flexlaunch_env.noise import normal_pair
 from flexlaunch_env.simulator import EPS, EPS_DDOT, EPS_DOT, zoh
 from flexlaunch_env.statespace import LinearModel
 
@@ -124,8 +125,8 @@ SCHEDULE = GUST_OUTPUT + 2  # (k, 2) rows (t_s, theta_cmd_rad) to the end
 # floats (n_env, n_states + 7): x, then these columns after the states.
 GUST_COLUMN, PREVIOUS_ACTION_COLUMN, LIMIT_TIME_COLUMN, ONSET_COLUMN, AMPLITUDE_COLUMN = 0, 2, 3, 5, 6
 N_EXTRA_COLUMNS = 7
-# ints (n_env, 3)
-STEP_COUNT, MEMBER, NOISE_POSITION = 0, 1, 2
+# ints (n_env, 2)
+STEP_COUNT, MEMBER = 0, 1
 
 ROWS_PER_CHUNK = 32  # envs per parallel work item (scratch arrays are per chunk)
 PARALLEL_FROM_ENVS = 256  # smaller batches run on one thread
@@ -334,7 +335,7 @@ def _advance_chunk(
     shared: FloatArray,
     floats: FloatArray,
     ints: np.ndarray,
-    noise: FloatArray,
+    streams: np.ndarray,
     actions: FloatArray,
     order: np.ndarray,
     lo: int,
@@ -343,9 +344,9 @@ def _advance_chunk(
     scratch: FloatArray,
     observation: np.ndarray,
     out: FloatArray,
-) -> int:
+) -> None:
     """Advance the envs order[lo:hi] (all of dispersion member m) one control step, one env
-    per column of a scratch block; returns how many used up their noise block."""
+    per column of a scratch block."""
     width = hi - lo
     n_sub = int(shared[SUBSTEPS])
     n_states = floats.shape[1] - N_EXTRA_COLUMNS
@@ -430,27 +431,17 @@ def _advance_chunk(
     # Per env: turbulence, clock, reward, episode end, observation, outputs.
     scalars = layout[MEMBER_SCALARS, 0]
     qbar_pa, engine_inertia_kg_m2 = member_params[m, scalars], member_params[m, scalars + 1]
-    exhausted = 0
     for c in range(width):
         row = order[lo + c]
         for k in range(n_states):  # scratch order (vehicle, then servo) back to state order
             floats[row, k] = work[new + (k if k < EPS_DDOT else (n_v + k - EPS_DDOT if k <= EPS else k - 3)), c]
-        position = ints[row, NOISE_POSITION]
-        ints[row, NOISE_POSITION] = position + 1
-        exhausted += 1 if position + 1 >= noise.shape[0] else 0
+        gust_draw_0, gust_draw_1 = normal_pair(streams, row)
+        sensor_draw = normal_pair(streams, row)[0] if shared[SENSOR_NOISE_RAD] > 0.0 else 0.0
         gust_0, gust_1 = floats[row, g_col], floats[row, g_col + 1]
-        t, q = GUST_TRANSITION_T, GUST_NOISE_T  # Dryden: one exact step from the env's noise block
-        floats[row, g_col] = (
-            gust_0 * shared[t]
-            + gust_1 * shared[t + 2]
-            + noise[position, row, 0] * shared[q]
-            + noise[position, row, 1] * shared[q + 2]
-        )
+        t, q = GUST_TRANSITION_T, GUST_NOISE_T  # Dryden: one exact step driven by the env's stream
+        floats[row, g_col] = gust_0 * shared[t] + gust_1 * shared[t + 2] + gust_draw_0 * shared[q] + gust_draw_1 * shared[q + 2]
         floats[row, g_col + 1] = (
-            gust_0 * shared[t + 1]
-            + gust_1 * shared[t + 3]
-            + noise[position, row, 0] * shared[q + 1]
-            + noise[position, row, 1] * shared[q + 3]
+            gust_0 * shared[t + 1] + gust_1 * shared[t + 3] + gust_draw_0 * shared[q + 1] + gust_draw_1 * shared[q + 3]
         )
         gust_m_s = floats[row, g_col] * shared[GUST_OUTPUT] + floats[row, g_col + 1] * shared[GUST_OUTPUT + 1]
         alpha_turb_next = gust_m_s / shared[VELOCITY_M_S]
@@ -491,7 +482,7 @@ def _advance_chunk(
         truncated = (not terminated) and ints[row, STEP_COUNT] >= shared[MAX_STEPS]
         floats[row, n_states + PREVIOUS_ACTION_COLUMN] = action
 
-        sensor_error = shared[SENSOR_BIAS_RAD] + shared[SENSOR_NOISE_RAD] * noise[position, row, 2]
+        sensor_error = shared[SENSOR_BIAS_RAD] + shared[SENSOR_NOISE_RAD] * sensor_draw
         theta_meas = work[measured, c] + sensor_error
         q_meas = work[measured + 1, c] + sensor_error
         if shared[FULL_OBSERVATION] > 0.0:
@@ -535,7 +526,6 @@ def _advance_chunk(
         out[row, 23] = 1.0 if terminated else 0.0  # terminated
         out[row, 24] = 1.0 if truncated else 0.0  # truncated
         out[row, 25] = 1.0 if broke_up else 0.0  # broke_up
-    return exhausted
 
 
 @numba.njit(cache=True)
@@ -545,22 +535,20 @@ def _step_serial(
     shared: FloatArray,
     floats: FloatArray,
     ints: np.ndarray,
-    noise: FloatArray,
+    streams: np.ndarray,
     order: np.ndarray,
     chunks: np.ndarray,
     scratch: FloatArray,
     actions: FloatArray,
     observation: np.ndarray,
     out: FloatArray,
-) -> int:
+) -> None:
     n_chunks = _plan_chunks(ints[:, MEMBER], member_params.shape[0], order, chunks)
-    exhausted = 0
     for index in range(n_chunks):
         m, lo, hi = chunks[index, 0], chunks[index, 1], chunks[index, 2]
-        exhausted += _advance_chunk(
-            member_params, layout, shared, floats, ints, noise, actions, order, lo, hi, m, scratch[0], observation, out
+        _advance_chunk(
+            member_params, layout, shared, floats, ints, streams, actions, order, lo, hi, m, scratch[0], observation, out
         )  # fmt: skip
-    return exhausted
 
 
 @numba.njit(cache=True, parallel=True)
@@ -570,31 +558,29 @@ def _step_parallel(
     shared: FloatArray,
     floats: FloatArray,
     ints: np.ndarray,
-    noise: FloatArray,
+    streams: np.ndarray,
     order: np.ndarray,
     chunks: np.ndarray,
     scratch: FloatArray,
     actions: FloatArray,
     observation: np.ndarray,
     out: FloatArray,
-) -> int:
+) -> None:
     n_chunks = _plan_chunks(ints[:, MEMBER], member_params.shape[0], order, chunks)
-    exhausted = 0
     for index in numba.prange(n_chunks):
         m, lo, hi = chunks[index, 0], chunks[index, 1], chunks[index, 2]
         work = scratch[numba.get_thread_id()]
-        exhausted += _advance_chunk(
-            member_params, layout, shared, floats, ints, noise, actions, order, lo, hi, m, work, observation, out
+        _advance_chunk(
+            member_params, layout, shared, floats, ints, streams, actions, order, lo, hi, m, work, observation, out
         )  # fmt: skip
-    return exhausted
 
 
 class BatchState(NamedTuple):
     """The mutable per-env arrays the kernel advances in place (the core's attributes view them)."""
 
     floats: FloatArray  # (n_env, n_states + N_EXTRA_COLUMNS): x, gust, previous action, limit times, onset, amplitude
-    ints: np.ndarray  # (n_env, 3) int64: step count, dispersion member, noise position
-    noise: FloatArray  # (block, n_env, 3) standard normals: 2 turbulence, 1 sensor
+    ints: np.ndarray  # (n_env, 2) int64: step count (-1 before the first reset), dispersion member
+    streams: np.ndarray  # (n_env, 4) uint64 random stream per env (noise.py)
 
 
 class Workspace(NamedTuple):
@@ -614,13 +600,12 @@ class Workspace(NamedTuple):
         )
 
 
-def bind_step(data: KernelData, state: BatchState, work: Workspace) -> Callable[[FloatArray, np.ndarray, FloatArray], int]:
-    """The step of one batch as ``step(actions, observation, out) -> n_exhausted``, its fixed
-    arrays bound once (each call then passes three arrays to the compiled function).
+def bind_step(data: KernelData, state: BatchState, work: Workspace) -> Callable[[FloatArray, np.ndarray, FloatArray], None]:
+    """The step of one batch as ``step(actions, observation, out)``, its fixed arrays bound
+    once (each call then passes three arrays to the compiled function).
 
     ``actions`` (n_env,) float64 normalised swivel commands; ``observation`` (n_env, n_obs)
-    float32 and ``out`` (n_env, N_OUTPUTS) (OUTPUT_NAMES) are written; the return value counts
-    the envs that used up their noise block (the caller refills them from their generators).
+    float32 and ``out`` (n_env, N_OUTPUTS) (OUTPUT_NAMES) are written.
     """
     n_envs = state.floats.shape[0]
     threads = work.scratch.shape[0]

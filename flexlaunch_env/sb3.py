@@ -96,9 +96,8 @@ class FlexLaunchSB3VecEnv(VecEnv):
                     "TimeLimit.truncated": bool(truncated[row] and not terminated[row]),
                     "termination": "break_up" if result.broke_up[row] else ("diverged" if terminated[row] else ""),
                 }
-            offset = rows.start
-            core.reset_rows(finished, [_child_seed(self._env_generators[offset + row]) for row in finished])
-            observation[finished] = core.initial_observation()[finished]
+            core.reset_rows(finished)  # as a single env's unseeded reset: its generator continues
+            observation[finished] = core.initial_observation(finished)
         return observation, reward, done, infos
 
     def close(self) -> None:

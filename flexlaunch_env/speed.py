@@ -8,6 +8,7 @@ the same run: single env >= 1.0x Pendulum-v1, vector env at 4096 envs >= 100x, a
 from __future__ import annotations
 
 import json
+import math
 import time
 import tracemalloc
 from pathlib import Path
@@ -20,20 +21,26 @@ import flexlaunch_env  # noqa: F401 - registers FlexLaunch-v0
 from flexlaunch_env.env import FlexLaunchVectorEnv
 
 VECTOR_SIZES = (1, 64, 1024, 4096)
+REPEATS = 3  # timed runs per measurement; the best counts (the machine's noise only slows)
 TARGETS = {"single_vs_pendulum": 1.0, "vector4096_vs_pendulum": 100.0, "vector4096_peak_mb": 200.0}
 
 
-def timed_steps_per_s(env: gym.Env, steps: int, seed: int = 0) -> float:
-    """Steps/s of ``env.step`` with random actions drawn beforehand, resetting on episode end."""
+def timed_steps_per_s(env: gym.Env, steps: int, seed: int = 0, repeats: int = REPEATS) -> float:
+    """Steps/s of ``env.step`` with random actions drawn beforehand, resetting on episode end;
+    the best of ``repeats`` timed runs after an untimed warm-up (compiled code loads on first use)."""
     env.action_space.seed(seed)
     actions = [env.action_space.sample() for _ in range(steps)]
     env.reset(seed=seed)
-    start = time.perf_counter()
-    for action in actions:
-        _, _, terminated, truncated, _ = env.step(action)
-        if terminated or truncated:
-            env.reset()
-    return steps / (time.perf_counter() - start)
+    best_s = math.inf
+    for repeat in range(repeats + 1):
+        start = time.perf_counter()
+        for action in actions:
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset()
+        if repeat > 0:
+            best_s = min(best_s, time.perf_counter() - start)
+    return steps / best_s
 
 
 def single_env_steps_per_s(env_id: str, steps: int, seed: int = 0, **options: Any) -> float:
@@ -54,16 +61,21 @@ def logged_env_steps_per_s(steps: int, seed: int = 0) -> float:
         return rate
 
 
-def vector_env_steps_per_s(num_envs: int, steps: int, seed: int = 0) -> float:
-    """Env-steps/s of the native vector env (num_envs x steps)."""
+def vector_env_steps_per_s(num_envs: int, steps: int, seed: int = 0, repeats: int = REPEATS) -> float:
+    """Env-steps/s of the native vector env (num_envs x steps), autoresets included; best of
+    ``repeats`` timed runs after an untimed warm-up."""
     env = FlexLaunchVectorEnv(num_envs=num_envs)
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1, 1, size=(steps, num_envs, 1)).astype(np.float32)
     env.reset(seed=seed)
-    start = time.perf_counter()
-    for action in actions:
-        env.step(action)
-    return num_envs * steps / (time.perf_counter() - start)
+    best_s = math.inf
+    for repeat in range(repeats + 1):
+        start = time.perf_counter()
+        for action in actions:
+            env.step(action)
+        if repeat > 0:
+            best_s = min(best_s, time.perf_counter() - start)
+    return num_envs * steps / best_s
 
 
 def vector_env_peak_memory_mb(num_envs: int, steps: int = 50) -> float:
@@ -79,7 +91,10 @@ def vector_env_peak_memory_mb(num_envs: int, steps: int = 50) -> float:
     return peak / 1e6
 
 
-def run_speed(steps: int = 3000, vector_steps: int = 200, progress: bool = True) -> dict[str, Any]:
+def run_speed(steps: int = 5000, vector_steps: int = 1100, progress: bool = True) -> dict[str, Any]:
+    """All measurements of ``flexlaunch speed``. The default vector run is longer than one
+    10 s episode (1000 steps), so the all-at-once autoreset is in the timing."""
+
     def say(message: str) -> None:
         if progress:
             print(message, flush=True)
@@ -91,7 +106,9 @@ def run_speed(steps: int = 3000, vector_steps: int = 200, progress: bool = True)
     say("[2/4] FlexLaunch-v0 through gym.make (4 bending modes, sloshing, gyro, moderate turbulence)")
     results["flexlaunch_v0_steps_per_s"] = single_env_steps_per_s("FlexLaunch-v0", steps)
     say(f"[3/4] native vector env at {VECTOR_SIZES} envs")
-    results["vector_steps_per_s"] = {str(n): vector_env_steps_per_s(n, vector_steps if n > 1 else steps) for n in VECTOR_SIZES}
+    results["vector_steps_per_s"] = {
+        str(n): vector_env_steps_per_s(n, max(vector_steps, steps) if n == 1 else vector_steps) for n in VECTOR_SIZES
+    }
     say("[4/4] peak memory of the 4096-env vector env; rerun logging overhead")
     results["vector4096_peak_mb"] = vector_env_peak_memory_mb(4096)
     try:

@@ -118,19 +118,22 @@ def test_100k_random_steps_stay_finite():
 
 
 def test_paper_pd_cases():
-    """The paper's PD on the paper's cases: flexible with ideal sensors converges to 2 deg;
-    gyros at 21.5 m with the paper's sloshing model diverge (Figs. 15-16)."""
+    """The paper's PD on the paper's cases: flexible with ideal sensors holds 2 deg (mean of
+    the last 3 s, severe turbulence); gyros at 21.5 m with the paper's sloshing model diverge
+    (Figs. 15-16)."""
     for preset, diverges in (("fig9", False), ("fig15", True)):
         env = gym.make("FlexLaunch-v0", preset=preset)
         observation, _ = env.reset(seed=0)
         terminated = truncated = False
+        theta_deg = []
         while not (terminated or truncated):
             observation, _, terminated, truncated, info = env.step(pd_action(observation))
+            theta_deg.append(np.degrees(info["theta_rad"]))
         assert terminated == diverges, preset
         if diverges:
             assert info["termination"] == "diverged"
         else:
-            assert abs(np.degrees(info["theta_rad"]) - 2.0) < 0.5
+            assert abs(np.mean(theta_deg[-300:]) - 2.0) < 0.3
 
 
 def test_actions_are_clipped_and_bad_actions_raise():

@@ -12,7 +12,7 @@ import scipy.signal
 
 import flexlaunch_env  # noqa: F401 - registers FlexLaunch-v0
 from flexlaunch_env import kernel
-from flexlaunch_env.core import NOISE_BLOCK, LauncherCore, make_config
+from flexlaunch_env.core import LauncherCore, make_config
 from flexlaunch_env.env import FlexLaunchVectorEnv
 
 CASES = [
@@ -119,20 +119,20 @@ def test_step_before_reset_raises():
     core.reset_rows(np.array([0]), [0])  # one env of two
     with pytest.raises(RuntimeError, match="before every env of the batch was reset"):
         core.step(np.zeros(2))
-    assert core.noise_position[1] == NOISE_BLOCK
 
 
-def test_noise_blocks_refill_identically():
-    """Past a noise block's end both paths draw the next block from the env's generator."""
-    common = {"episode_length_s": 2 * NOISE_BLOCK / 100.0 + 1.0}
-    compiled = FlexLaunchVectorEnv(num_envs=2, **common)
-    reference = FlexLaunchVectorEnv(num_envs=2, backend="numpy", **common)
-    compiled.reset(seed=1)
-    reference.reset(seed=1)
-    actions = np.zeros((2, 1))
-    for _ in range(NOISE_BLOCK + 5):
-        a, b = compiled.step(actions)[4]["gust_m_s"], reference.step(actions)[4]["gust_m_s"]
-    np.testing.assert_allclose(a, b, rtol=1e-9)
+def test_env_streams_give_the_dryden_variance():
+    """The per-env streams drive the Dryden filter to its stationary variance sigma_w^2 (Monte
+    Carlo: 1024 envs x 20 s, about 7 correlation times each, standard error about 1.3 %, band
+    5 %), and envs seeded apart are uncorrelated."""
+    vector = FlexLaunchVectorEnv(num_envs=1024, turbulence="moderate", episode_length_s=30.0)
+    vector.reset(seed=5000)
+    actions = np.zeros((1024, 1))
+    gust = np.array([vector.step(actions)[4]["gust_m_s"].copy() for _ in range(2000)])
+    assert np.var(gust) == pytest.approx(1.73**2, rel=0.05)
+    # neighbours' gusts at the same instant: correlation across 512 pairs, averaged over time
+    pair_correlation = np.mean(gust[:, 0::2] * gust[:, 1::2]) / np.var(gust)
+    assert abs(pair_correlation) < 0.06
 
 
 def test_pickled_env_keeps_its_state_views():
