@@ -4,11 +4,11 @@ One :class:`LauncherCore` holds n_env launchers of one configuration: their stat
 turbulence processes, their pitch commands, their clocks. The single env is this with
 n_env = 1, so a vector env and N single envs seeded alike step identically.
 
-Random numbers: each env owns a ``numpy.random.Generator``, re-created by a seeded reset and
-continued by an unseeded one. At every reset it draws the env's dispersion member, command,
-turbulence initial state and the seed of the env's xoshiro256++ stream (``noise.py``), from
-which the step draws the turbulence and sensor noise. So no step calls numpy's generators,
-and an env's numbers do not depend on the batch it is in.
+Random numbers: each env owns a xoshiro256++ stream (``noise.py``), seeded by a seeded reset
+(from ``numpy.random.default_rng(seed)``) and continued by an unseeded one. A reset draws the
+env's dispersion member, command and turbulence initial state from it, and each step the
+turbulence and sensor noise. So neither steps nor autoresets call numpy's generators per
+env, and an env's numbers do not depend on the batch it is in.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from flexlaunch_env import kernel
 from flexlaunch_env.beam import FloatArray
 from flexlaunch_env.kernel import SIGNAL_NAMES, BatchState, KernelData, Workspace, member_fields
 from flexlaunch_env.loads import LoadModel
-from flexlaunch_env.noise import STATE_WORDS, normal_pairs, seed_state
+from flexlaunch_env.noise import STATE_WORDS, normal_pairs, seed_state, uniforms
 from flexlaunch_env.simulator import EPS, EPS_DDOT, EPS_DOT, ActuatorLimits, DiscreteLauncher, StepReport
 from flexlaunch_env.statespace import LinearModel, ModelConfig, build_linear_model
 from flexlaunch_env.turbulence import DrydenVertical, sigma_w_for
@@ -324,7 +324,6 @@ class LauncherCore:
         ints = np.zeros((n_envs, 2), dtype=np.int64)
         ints[:, kernel.STEP_COUNT] = -1  # not reset yet
         self.state = BatchState(floats, ints, np.zeros((n_envs, STATE_WORDS), dtype=np.uint64))
-        self.generators: list[np.random.Generator] = [np.random.default_rng() for _ in range(n_envs)]
         self._member_qbar_pa = np.array([m.model.vehicle.flight.dynamic_pressure_pa for m in self.members])
         self.kernel_data = self._kernel_data()
         loads = self.loads
@@ -432,29 +431,28 @@ class LauncherCore:
 
     # ------------------------------------------------------------------ reset
     def reset_rows(self, rows: np.ndarray, seeds: Sequence[int | None] | None = None) -> None:
-        """Reset the given envs; a seed re-creates that env's generator, None continues it."""
+        """Reset the given envs, all at once; a seed re-seeds that env's stream, None continues it."""
+        rows = np.asarray(rows, dtype=np.int64)
         for position, row in enumerate(rows):
             seed = None if seeds is None else seeds[position]
             if seed is not None:
-                self.generators[row] = np.random.default_rng(seed)
-            self._reset_one(int(row))
-
-    def _reset_one(self, row: int) -> None:
-        rng = self.generators[row]
+                self.streams[row] = seed_state(np.random.default_rng(seed))
+        streams = self.streams[rows]  # a copy: the draws below advance it, then it is written back
         config = self.config
-        self.member[row] = rng.integers(len(self.members)) if len(self.members) > 1 else 0
-        self.x[row] = 0.0
-        self.step_count[row] = 0
-        self.previous_action[row] = 0.0
-        self.limit_time_s[row] = 0.0
+        self.member[rows] = (uniforms(streams) * len(self.members)).astype(np.int64) if len(self.members) > 1 else 0
+        self.x[rows] = 0.0
+        self.step_count[rows] = 0
+        self.previous_action[rows] = 0.0
+        self.limit_time_s[rows] = 0.0
         if config.command == "random_step":
-            self.amplitude_rad[row] = math.radians(rng.uniform(-config.random_step_max_deg, config.random_step_max_deg))
-            self.onset_s[row] = rng.uniform(0.0, config.random_onset_max_s)
+            amplitude_deg = config.random_step_max_deg * (2.0 * uniforms(streams) - 1.0)
+            self.amplitude_rad[rows] = np.radians(amplitude_deg)
+            self.onset_s[rows] = config.random_onset_max_s * uniforms(streams)
         else:
-            self.amplitude_rad[row] = math.radians(config.pitch_command_deg)
-            self.onset_s[row] = 0.0
-        self.gust[row] = self.gust_stationary_factor @ rng.standard_normal(2)
-        self.streams[row] = seed_state(rng)
+            self.amplitude_rad[rows] = math.radians(config.pitch_command_deg)
+            self.onset_s[rows] = 0.0
+        self.gust[rows] = normal_pairs(streams) @ self.gust_stationary_factor.T  # stationary Dryden state
+        self.streams[rows] = streams
 
     # ------------------------------------------------------------------ signals
     def time_s(self, rows: Any = ALL_ROWS) -> FloatArray:

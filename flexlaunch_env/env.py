@@ -217,12 +217,14 @@ class FlexLaunchVectorEnv(VectorEnv):
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         values = validate_actions(actions, self.num_envs)
+        rows = np.nonzero(self._autoreset)[0]
+        streams = self.core.streams[rows]  # rows being reset: their random streams skip this step
         result = self.core.step(values)
         observation, reward = result.observation, result.reward.copy()
         terminated, truncated = result.terminated, result.truncated
-        if self._autoreset.any():
-            rows = np.nonzero(self._autoreset)[0]
-            self.core.reset_rows(rows)  # an autoreset is an unseeded reset: the generators continue
+        if rows.size:
+            self.core.streams[rows] = streams
+            self.core.reset_rows(rows)  # an autoreset is an unseeded reset: the streams continue
             observation[rows] = self.core.initial_observation(rows)
             initial = self.core.initial_signals(rows)
             result.outputs[rows, :N_SIGNALS] = np.stack([initial[name] for name in SIGNAL_NAMES], axis=1)

@@ -15,9 +15,9 @@ and the vehicle at the end of the step is
 
     v_N = P^N v_0 + sum_j P^(N-1-j) Q s_j + (sum_j P^(N-1-j) R) u,
 
-one (n_v, n_v) and one (n_v, 3 N) product instead of N full-state products; a step whose
-servo trajectory touches no limit takes the full-step ZOH matrices (exact). The servo itself
-always runs its N sub-steps, which is how a limit is found.
+one (n_v, n_v) and one (n_v, 3 N) product instead of N full-state products. One more product
+predicts the unstopped servo's (eps_dot, eps) at the N sub-step ends; an env it keeps clear
+of the limits takes the full-step ZOH (exact), and only the others run the sub-steps.
 Loops run in axpy order over contiguous rows of transposed matrices, so they vectorise
 without re-association: results do not depend on batch size or thread count.
 """
@@ -119,8 +119,9 @@ SCHEDULE = GUST_OUTPUT + 2  # (k, 2) rows (t_s, theta_cmd_rad) to the end
     SENSOR_T,  # (n_states, 2) C^T (Eqs. [53]-[54]), rows ordered vehicle states then servo
     LOADS,  # (n_eta, n_stations) eta -> deflection (m) at the nodes, then moment / yield moment
     MEMBER_SCALARS,  # (1, 2) qbar (Pa), engine swivel inertia I_e (kg m^2)
+    SERVO_PREDICTION,  # (4, 2 N) (servo states, eps_cmd) -> (eps_dot, eps) at each sub-step end
     N_FIELDS,
-) = range(14)
+) = range(15)
 
 # floats (n_env, n_states + 7): x, then these columns after the states.
 GUST_COLUMN, PREVIOUS_ACTION_COLUMN, LIMIT_TIME_COLUMN, ONSET_COLUMN, AMPLITUDE_COLUMN = 0, 2, 3, 5, 6
@@ -150,6 +151,11 @@ def member_fields(
         powers.append(P @ powers[-1])
     limited_servo = np.hstack([powers[substeps - 1 - j] @ Q for j in range(substeps)])  # (n_v, 3 N)
     limited_gamma = np.sum([powers[substeps - 1 - j] @ R for j in range(substeps)], axis=0)
+    prediction = []  # the unstopped servo: s_j = F^j s_0 + sum_{i<j} F^i g eps_cmd
+    power, forced = np.eye(3), np.zeros(3)
+    for _ in range(substeps):
+        power, forced = servo_sub_phi @ power, servo_sub_phi @ forced + servo_sub_gamma[:, 0]
+        prediction.append(np.column_stack([power, forced])[1:])  # eps_dot and eps rows
     fields = {
         SERVO_SUB_PHI_T: servo_sub_phi.T,
         SERVO_SUB_GAMMA: servo_sub_gamma.T,
@@ -164,6 +170,7 @@ def member_fields(
         SENSOR_T: model.C[:, vehicle + servo].T,  # rows in scratch order: vehicle states, then servo
         LOADS: loads_stacked,
         MEMBER_SCALARS: np.array([[model.vehicle.flight.dynamic_pressure_pa, engine_inertia_kg_m2]]),
+        SERVO_PREDICTION: np.vstack(prediction).T,
     }
     return [np.atleast_2d(np.asarray(fields[index], dtype=float)) for index in range(N_FIELDS)]
 
@@ -277,7 +284,7 @@ def max_chunks(n_envs: int, n_members: int) -> int:
 def scratch_rows(n_states: int, n_eta: int, n_stations: int, substeps: int) -> int:
     """Rows of a chunk's scratch block (see ``_advance_chunk``); one column per env."""
     n_v = n_states - 3
-    return n_v + 3 * substeps + 2 + n_v + 3 + 2 + 2 + n_eta + n_stations + 2 + n_v
+    return n_v + 3 + 2 + 3 * substeps + n_v + 3 + 2 + 2 + n_eta + n_stations + 2 + n_v + 2 * substeps + 1
 
 
 @numba.njit(cache=True, inline="always")
@@ -328,6 +335,47 @@ def _accumulate(
         k += 1
 
 
+@numba.njit(cache=True, inline="always")
+def _limited_step(
+    member_params: FloatArray,
+    m: int,
+    layout: np.ndarray,
+    shared: FloatArray,
+    work: FloatArray,
+    flat: FloatArray,
+    width: int,
+    n_v: int,
+    servo0: int,
+    inputs: int,
+    history: int,
+    servo: int,
+    limit_time: int,
+    limited: int,
+    flag: int,
+) -> None:
+    """For the flagged envs of a chunk: the servo's N sub-steps (Eq. [15]) with the limits as
+    stops, and the vehicle driven by that trajectory (the composed sub-step ZOH)."""
+    n_sub = int(shared[SUBSTEPS])
+    limits = (shared[MAX_DEFLECTION_RAD], shared[MAX_RATE_RAD_S])
+    sub_dt_s = shared[DT_S] / n_sub
+    for c in range(width):
+        if work[flag, c] == 0.0:
+            continue
+        s0, s1, s2 = work[servo0, c], work[servo0 + 1, c], work[servo0 + 2, c]
+        for j in range(n_sub):
+            h = history + 3 * j
+            work[h, c], work[h + 1, c], work[h + 2, c] = s0, s1, s2
+            s0, s1, s2, on_deflection, on_rate = _servo_substep(member_params, m, layout, (s0, s1, s2), work[inputs, c], limits)
+            work[limit_time, c] += sub_dt_s if on_deflection else 0.0
+            work[limit_time + 1, c] += sub_dt_s if on_rate else 0.0
+        work[servo, c], work[servo + 1, c], work[servo + 2, c] = s0, s1, s2
+    for i in range(limited * width, (limited + n_v) * width):
+        flat[i] = 0.0
+    _accumulate(member_params, m, layout, LIMITED_PHI_T, work, flat, 0, limited)
+    _accumulate(member_params, m, layout, LIMITED_SERVO_T, work, flat, history, limited)
+    _accumulate(member_params, m, layout, LIMITED_GAMMA_T, work, flat, inputs, limited)
+
+
 @numba.njit(cache=True)
 def _advance_chunk(
     member_params: FloatArray,
@@ -353,12 +401,14 @@ def _advance_chunk(
     n_v = n_states - 3
     n_eta, n_stations = layout[LOADS, 1], layout[LOADS, 2]
     n_defl = int(shared[N_DEFLECTION_STATIONS])
-    # Scratch rows: vehicle states | servo history | inputs u | new vehicle states, new servo
-    # (together the new state, vehicle first) | measured | limit times | eta | stations | peaks
-    # | vehicle states after a limited step.
-    vehicle, history = 0, n_v
-    inputs = history + 3 * n_sub
-    new = inputs + 2
+    # Scratch rows: vehicle states | servo states | inputs u | servo history | new vehicle
+    # states, new servo (together the new state, vehicle first) | measured | limit times |
+    # eta | stations | peaks | vehicle states after a limited step | servo prediction | flag.
+    vehicle = 0
+    servo0 = vehicle + n_v
+    inputs = servo0 + 3  # right after servo0: rows servo0 .. servo0 + 3 are (servo, eps_cmd)
+    history = inputs + 2
+    new = history + 3 * n_sub
     servo = new + n_v
     measured = servo + 3
     limit_time = measured + 2
@@ -366,8 +416,10 @@ def _advance_chunk(
     stations = eta + n_eta
     peaks = stations + n_stations
     limited = peaks + 2
-    flat = scratch[: (limited + n_v) * width]
-    work = flat.reshape((limited + n_v, width))
+    prediction = limited + n_v
+    flag = prediction + 2 * n_sub
+    flat = scratch[: (flag + 1) * width]
+    work = flat.reshape((flag + 1, width))
 
     # Gather states and inputs u = (eps_cmd, alpha_turb); zero the accumulators.
     g_col = n_states + GUST_COLUMN
@@ -376,42 +428,38 @@ def _advance_chunk(
         for i in range(n_v):
             work[vehicle + i, c] = floats[row, i if i < EPS_DDOT else i + 3]
         for i in range(3):
-            work[servo + i, c] = floats[row, SERVO_STATES[i]]
+            work[servo0 + i, c] = floats[row, SERVO_STATES[i]]
         work[inputs, c] = min(max(actions[row], -1.0), 1.0) * shared[ACTION_SCALE_RAD]  # actions are clipped
         gust_m_s = floats[row, g_col] * shared[GUST_OUTPUT] + floats[row, g_col + 1] * shared[GUST_OUTPUT + 1]
         work[inputs + 1, c] = gust_m_s / shared[VELOCITY_M_S]  # Section VI: Delta alpha_t = Delta w / u0
-    for first, stop in ((new, new + n_v), (measured, eta), (stations, peaks + 2)):
+    for first, stop in ((new, measured + 4), (stations, peaks + 2), (prediction, flag)):
         for i in range(first * width, stop * width):
             flat[i] = 0.0
 
-    # Servo sub-steps (Eq. [15]) with the limits as stops; their trajectory drives the vehicle.
-    limits = (shared[MAX_DEFLECTION_RAD], shared[MAX_RATE_RAD_S])
-    sub_dt_s = shared[DT_S] / n_sub
-    for j in range(n_sub):
-        h = history + 3 * j
-        for c in range(width):
-            s0, s1, s2 = work[servo, c], work[servo + 1, c], work[servo + 2, c]
-            work[h, c], work[h + 1, c], work[h + 2, c] = s0, s1, s2
-            s0, s1, s2, on_deflection, on_rate = _servo_substep(member_params, m, layout, (s0, s1, s2), work[inputs, c], limits)
-            work[servo, c], work[servo + 1, c], work[servo + 2, c] = s0, s1, s2
-            work[limit_time, c] += sub_dt_s if on_deflection else 0.0
-            work[limit_time + 1, c] += sub_dt_s if on_rate else 0.0
-    # The vehicle: the full-step ZOH, exact for an env that met no limit; an env that did
-    # takes the sub-step sum (the same ZOH composed, with the stopped servo trajectory).
+    # The full-step ZOH (exact while the servo stays inside its limits), and the servo's own
+    # (eps_dot, eps) at every sub-step end to tell whether it does.
     _accumulate(member_params, m, layout, VEHICLE_PHI_T, work, flat, vehicle, new)
-    _accumulate(member_params, m, layout, VEHICLE_SERVO_T, work, flat, history, new)  # s_0
+    _accumulate(member_params, m, layout, VEHICLE_SERVO_T, work, flat, servo0, new)
     _accumulate(member_params, m, layout, VEHICLE_GAMMA_T, work, flat, inputs, new)
+    _accumulate(member_params, m, layout, SERVO_PHI_T, work, flat, servo0, servo)
+    _accumulate(member_params, m, layout, SERVO_GAMMA, work, flat, inputs, servo)
+    _accumulate(member_params, m, layout, SERVO_PREDICTION, work, flat, servo0, prediction)
+    max_deflection_rad, max_rate_rad_s = shared[MAX_DEFLECTION_RAD], shared[MAX_RATE_RAD_S]
+    margin = 1.0 - 1e-9  # round-off between the prediction and the sub-steps: err towards sub-stepping
     any_limited = False
     for c in range(width):
-        any_limited = any_limited or work[limit_time, c] > 0.0 or work[limit_time + 1, c] > 0.0
+        near = abs(work[servo0 + 1, c]) >= margin * max_rate_rad_s or abs(work[servo0 + 2, c]) >= margin * max_deflection_rad
+        for j in range(n_sub):
+            near = near or abs(work[prediction + 2 * j, c]) >= margin * max_rate_rad_s
+            near = near or abs(work[prediction + 2 * j + 1, c]) >= margin * max_deflection_rad
+        work[flag, c] = 1.0 if near else 0.0
+        any_limited = any_limited or near
     if any_limited:
-        for i in range(limited * width, (limited + n_v) * width):
-            flat[i] = 0.0
-        _accumulate(member_params, m, layout, LIMITED_PHI_T, work, flat, vehicle, limited)
-        _accumulate(member_params, m, layout, LIMITED_SERVO_T, work, flat, history, limited)
-        _accumulate(member_params, m, layout, LIMITED_GAMMA_T, work, flat, inputs, limited)
+        _limited_step(
+            member_params, m, layout, shared, work, flat, width, n_v, servo0, inputs, history, servo, limit_time, limited, flag
+        )
         for c in range(width):
-            if work[limit_time, c] > 0.0 or work[limit_time + 1, c] > 0.0:
+            if work[flag, c] > 0.0:
                 for i in range(n_v):
                     work[new + i, c] = work[limited + i, c]
 

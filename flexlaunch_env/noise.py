@@ -2,7 +2,7 @@
 
 Each env owns a xoshiro256++ generator (Blackman & Vigna, "Scrambled linear pseudorandom
 number generators", ACM TOMS 2021): 256 bits of state, seeded at every seeded reset from the
-env's numpy Generator. Standard normals come in pairs from the Box-Muller transform
+env's seed. Standard normals come in pairs from the Box-Muller transform
 (Box & Muller 1958). The compiled step draws from the streams in place, in parallel and
 without Python calls; ``normal_pairs`` is the same generator in numpy, for the numpy step.
 Both give identical uniforms, and normals equal to libm round-off.
@@ -78,6 +78,11 @@ def _next_uint64_rows(state: np.ndarray) -> np.ndarray:
 
 def _rotl_rows(x: np.ndarray, k: int) -> np.ndarray:
     return (x << np.uint64(k)) | (x >> np.uint64(64 - k))
+
+
+def uniforms(state: np.ndarray) -> FloatArray:
+    """One uniform in [0, 1) per row of state (n, 4), 53 random bits each."""
+    return (_next_uint64_rows(state) >> np.uint64(11)).astype(np.float64) * _INV_2_53
 
 
 def normal_pairs(state: np.ndarray) -> FloatArray:
