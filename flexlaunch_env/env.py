@@ -90,7 +90,12 @@ class FlexLaunchEnv(gym.Env[np.ndarray, np.ndarray]):
     structural_damping_ratio, divergence_deg, reward (RewardWeights), vehicle_file,
     dispersion (0: nominal; 1: q-bar +/-20 %, T +/-10 %, C_Na +/-10 %, C_ma +/-20 %, E +/-20 %,
     servo omega +/-10 %, zeta_s x 2^+/-1, uniform), dispersion_pool (16 models, member 0
-    nominal; each reset picks one), dispersion_seed.
+    nominal; each reset picks one), dispersion_seed, backend ("compiled": one numba call per
+    step; "numpy": the reference implementation, slower, equal to round-off).
+
+    Seeding: ``reset(seed=s)`` seeds the env's xoshiro256++ stream, from which every reset
+    (command, dispersion member, turbulence state) and every step (turbulence and sensor
+    noise) draws; ``reset()`` continues it.
 
     ## Version History
 
