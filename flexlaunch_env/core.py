@@ -393,6 +393,10 @@ class LauncherCore:
             kernel.ERROR_REFERENCE_RAD: weights.error_reference_rad,
             kernel.LOAD_FRACTION_REFERENCE: weights.load_fraction_reference,
             kernel.ACTUATOR_MOMENT_REFERENCE_N_M: weights.actuator_moment_reference_n_m,
+            kernel.RANDOM_STEP: float(config.command == "random_step"),
+            kernel.RANDOM_STEP_MAX_DEG: config.random_step_max_deg,
+            kernel.RANDOM_ONSET_MAX_S: config.random_onset_max_s,
+            kernel.PITCH_COMMAND_RAD: math.radians(config.pitch_command_deg),
         }
         schedule = np.array([(t_s, math.radians(deg)) for t_s, deg in config.command_schedule], dtype=float).reshape(-1, 2)
         expected_eta = kernel.FIRST_MODAL_STATE + 1 + 2 * np.arange(self.loads.eta_columns.size)
@@ -403,7 +407,7 @@ class LauncherCore:
         return KernelData.pack(
             [list(member.kernel_fields) for member in self.members],
             settings,
-            (self.gust_transition_t, self.gust_noise_t, self.gust_output),
+            (self.gust_transition_t, self.gust_noise_t, self.gust_output, self.gust_stationary_factor),
             schedule,
         )
 
@@ -427,7 +431,8 @@ class LauncherCore:
         self.gust_transition_t = np.asarray(discrete.transition).T.copy()
         self.gust_noise_t = (scale * np.asarray(discrete.noise_factor)).T.copy()
         self.gust_output = scale * np.asarray(discrete.output)
-        self.gust_stationary_factor = scale * np.linalg.cholesky(np.asarray(discrete.stationary_covariance) + 1e-30 * np.eye(2))
+        covariance = np.asarray(discrete.stationary_covariance, dtype=np.float64) + 1e-30 * np.eye(2)
+        self.gust_stationary_factor: FloatArray = scale * np.linalg.cholesky(covariance).astype(np.float64)
 
     # ------------------------------------------------------------------ reset
     def reset_rows(self, rows: np.ndarray, seeds: Sequence[int | None] | None = None) -> None:
@@ -437,6 +442,9 @@ class LauncherCore:
             seed = None if seeds is None else seeds[position]
             if seed is not None:
                 self.streams[row] = seed_state(np.random.default_rng(seed))
+        if self.config.backend == "compiled":
+            kernel.reset_envs(self.kernel_data.shared, *self.state, len(self.members), rows)
+            return
         streams = self.streams[rows]  # a copy: the draws below advance it, then it is written back
         config = self.config
         self.member[rows] = (uniforms(streams) * len(self.members)).astype(np.int64) if len(self.members) > 1 else 0
@@ -453,6 +461,20 @@ class LauncherCore:
             self.onset_s[rows] = 0.0
         self.gust[rows] = normal_pairs(streams) @ self.gust_stationary_factor.T  # stationary Dryden state
         self.streams[rows] = streams
+
+    def autoreset_rows(self, rows: np.ndarray, observation: np.ndarray, outputs: FloatArray) -> None:
+        """Reset the given envs (their streams continue) and write their first observation and
+        output rows (signals of the reset state, reward 0, no flags) into a step's buffers."""
+        rows = np.asarray(rows, dtype=np.int64)
+        self.reset_rows(rows)
+        if self.config.backend == "compiled":
+            floats, ints, _ = self.state
+            kernel.write_reset_outputs(*self.kernel_data, floats, ints, rows, observation, outputs)
+            return
+        observation[rows] = self.initial_observation(rows)
+        initial = self.initial_signals(rows)
+        outputs[rows, : kernel.N_SIGNALS] = np.stack([initial[name] for name in SIGNAL_NAMES], axis=1)
+        outputs[rows, kernel.N_SIGNALS :] = 0.0
 
     # ------------------------------------------------------------------ signals
     def time_s(self, rows: Any = ALL_ROWS) -> FloatArray:

@@ -229,16 +229,14 @@ class FlexLaunchVectorEnv(VectorEnv):
         terminated, truncated = result.terminated, result.truncated
         if rows.size:
             self.core.streams[rows] = streams
-            self.core.reset_rows(rows)  # an autoreset is an unseeded reset: the streams continue
-            observation[rows] = self.core.initial_observation(rows)
-            initial = self.core.initial_signals(rows)
-            result.outputs[rows, :N_SIGNALS] = np.stack([initial[name] for name in SIGNAL_NAMES], axis=1)
+            self.core.autoreset_rows(rows, observation, result.outputs)  # unseeded: the streams continue
             reward[rows] = 0.0
             terminated[rows] = False
             truncated[rows] = False
         info: dict[str, Any] = result.signal_dict()
         if terminated.any():  # labelled after the autoreset mask, so reset rows carry no label
-            label = np.where(result.broke_up, "break_up", "diverged")
-            info["termination"] = np.where(terminated, label, "")
+            label = np.zeros(self.num_envs, dtype="<U8")
+            label[terminated] = np.where(result.broke_up[terminated], "break_up", "diverged")
+            info["termination"] = label
         self._autoreset = terminated | truncated
         return observation, reward, terminated, truncated, info

@@ -33,7 +33,7 @@ import numba
 import numpy as np
 
 from flexlaunch_env.beam import FloatArray
-from flexlaunch_env.noise import normal_pair
+from flexlaunch_env.noise import normal_pair, uniform
 from flexlaunch_env.simulator import EPS, EPS_DDOT, EPS_DOT, zoh
 from flexlaunch_env.statespace import LinearModel
 
@@ -68,6 +68,10 @@ SIGNAL_NAMES = (
 OUTPUT_NAMES = (*SIGNAL_NAMES, "reward", "terminated", "truncated", "broke_up")
 REWARD, TERMINATED, TRUNCATED, BROKE_UP = (OUTPUT_NAMES.index(name) for name in ("reward", "terminated", "truncated", "broke_up"))
 N_SIGNALS, N_OUTPUTS = len(SIGNAL_NAMES), len(OUTPUT_NAMES)
+THETA_CMD, THETA_MEAS, Q_MEAS, ALPHA_TURB, GUST_M_S, QBAR_ALPHA = (
+    SIGNAL_NAMES.index(name)
+    for name in ("theta_cmd_rad", "theta_meas_rad", "q_meas_rad_s", "alpha_turb_rad", "gust_m_s", "qbar_alpha_pa_rad")
+)
 
 # The compiled function takes plain arrays only: numba types a call's arguments on every
 # call, and a tuple of arrays costs microseconds where an array costs tens of nanoseconds.
@@ -97,11 +101,16 @@ N_SIGNALS, N_OUTPUTS = len(SIGNAL_NAMES), len(OUTPUT_NAMES)
     ERROR_REFERENCE_RAD,
     LOAD_FRACTION_REFERENCE,
     ACTUATOR_MOMENT_REFERENCE_N_M,
+    RANDOM_STEP,  # 1: a reset draws the step's amplitude and onset
+    RANDOM_STEP_MAX_DEG,
+    RANDOM_ONSET_MAX_S,
+    PITCH_COMMAND_RAD,
     GUST_TRANSITION_T,  # (2, 2) Dryden transition, transposed
-) = range(23)
+) = range(27)
 GUST_NOISE_T = GUST_TRANSITION_T + 4  # (2, 2)
 GUST_OUTPUT = GUST_NOISE_T + 4  # (2,) w (m/s) from the Dryden state
-SCHEDULE = GUST_OUTPUT + 2  # (k, 2) rows (t_s, theta_cmd_rad) to the end
+GUST_STATIONARY = GUST_OUTPUT + 2  # (2, 2) a factor of the stationary covariance (reset draws)
+SCHEDULE = GUST_STATIONARY + 4  # (k, 2) rows (t_s, theta_cmd_rad) to the end
 
 # member_params (n_members, n_params): one model's matrices, at offsets given by the layout
 # (n_fields, 3) = (offset, rows, cols) per field. Matrices are transposed for axpy loops.
@@ -131,6 +140,7 @@ STEP_COUNT, MEMBER = 0, 1
 
 ROWS_PER_CHUNK = 32  # envs per parallel work item (scratch arrays are per chunk)
 PARALLEL_FROM_ENVS = 256  # smaller batches run on one thread
+MAX_THREADS: int = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]  # set_num_threads cannot exceed it
 
 
 def member_fields(
@@ -192,7 +202,7 @@ class KernelData(NamedTuple):
         cls,
         members: list[list[FloatArray]],
         settings: dict[int, float],
-        gust: tuple[FloatArray, FloatArray, FloatArray],
+        gust: tuple[FloatArray, ...],
         schedule: FloatArray,
     ) -> KernelData:
         shapes = [field.shape for field in members[0]]
@@ -289,19 +299,35 @@ def scratch_rows(n_states: int, n_eta: int, n_stations: int, substeps: int) -> i
 
 @numba.njit(cache=True, inline="always")
 def _accumulate(
-    params: FloatArray, m: int, layout: np.ndarray, field: int, work: FloatArray, flat: FloatArray, in_row: int, out_row: int
+    params: FloatArray,
+    m: int,
+    layout: np.ndarray,
+    field: int,
+    work: FloatArray,
+    flat: FloatArray,
+    in_row: int,
+    out_row: int,
+    assign: bool = False,
 ) -> None:
-    """work[out_row + i, c] += sum_k M[k, i] work[in_row + k, c] for the (n_in, n_out) field M
-    of member m, one env per column; ``flat`` is ``work`` raveled. Plain indices, no array views: a view costs a
-    reference count, which would dominate the step of one env.
+    """work[out_row + i, c] (=, or +=) sum_k M[k, i] work[in_row + k, c] for the (n_in, n_out)
+    field M of member m, one env per column; ``flat`` is ``work`` raveled. Plain indices, no
+    array views: a view costs a reference count, which would dominate the step of one env.
 
-    Every element adds its products in increasing k whichever loop is inner, so a batch and
-    a single env give bit-identical results.
+    Every element adds its products in increasing k whichever loop is inner (assigning the
+    k = 0 product gives what adding it to zero would), so a batch and a single env give
+    bit-identical results.
     """
     offset, n_in, n_out = layout[field, 0], layout[field, 1], layout[field, 2]
     width = work.shape[1]
+    k0 = 0
+    if assign:
+        for i in range(n_out):
+            weight = params[m, offset + i] if n_in > 0 else 0.0
+            for c in range(width):
+                work[out_row + i, c] = weight * work[in_row, c] if n_in > 0 else 0.0
+        k0 = 1
     if width == 1:  # one env: the rows are consecutive elements of flat, vectorise over outputs
-        for k in range(n_in):
+        for k in range(k0, n_in):
             value = flat[in_row + k]
             base = offset + k * n_out
             for i in range(n_out):
@@ -309,14 +335,14 @@ def _accumulate(
         return
     if width < 8:
         for c in range(width):
-            for k in range(n_in):
+            for k in range(k0, n_in):
                 value = work[in_row + k, c]
                 base = offset + k * n_out
                 for i in range(n_out):
                     work[out_row + i, c] += params[m, base + i] * value
         return
     # Vectorise over envs, four inputs per pass over the outputs (fewer loads and stores).
-    k = 0
+    k = k0
     while k + 4 <= n_in:
         for i in range(n_out):
             w0 = params[m, offset + k * n_out + i]
@@ -369,9 +395,7 @@ def _limited_step(
             work[limit_time, c] += sub_dt_s if on_deflection else 0.0
             work[limit_time + 1, c] += sub_dt_s if on_rate else 0.0
         work[servo, c], work[servo + 1, c], work[servo + 2, c] = s0, s1, s2
-    for i in range(limited * width, (limited + n_v) * width):
-        flat[i] = 0.0
-    _accumulate(member_params, m, layout, LIMITED_PHI_T, work, flat, 0, limited)
+    _accumulate(member_params, m, layout, LIMITED_PHI_T, work, flat, 0, limited, True)
     _accumulate(member_params, m, layout, LIMITED_SERVO_T, work, flat, history, limited)
     _accumulate(member_params, m, layout, LIMITED_GAMMA_T, work, flat, inputs, limited)
 
@@ -432,18 +456,19 @@ def _advance_chunk(
         work[inputs, c] = min(max(actions[row], -1.0), 1.0) * shared[ACTION_SCALE_RAD]  # actions are clipped
         gust_m_s = floats[row, g_col] * shared[GUST_OUTPUT] + floats[row, g_col + 1] * shared[GUST_OUTPUT + 1]
         work[inputs + 1, c] = gust_m_s / shared[VELOCITY_M_S]  # Section VI: Delta alpha_t = Delta w / u0
-    for first, stop in ((new, measured + 4), (stations, peaks + 2), (prediction, flag)):
-        for i in range(first * width, stop * width):
-            flat[i] = 0.0
+    for i in range(limit_time * width, (limit_time + 2) * width):  # the other accumulators start by assigning
+        flat[i] = 0.0
+    for i in range(peaks * width, (peaks + 2) * width):
+        flat[i] = 0.0
 
     # The full-step ZOH (exact while the servo stays inside its limits), and the servo's own
     # (eps_dot, eps) at every sub-step end to tell whether it does.
-    _accumulate(member_params, m, layout, VEHICLE_PHI_T, work, flat, vehicle, new)
+    _accumulate(member_params, m, layout, VEHICLE_PHI_T, work, flat, vehicle, new, True)
     _accumulate(member_params, m, layout, VEHICLE_SERVO_T, work, flat, servo0, new)
     _accumulate(member_params, m, layout, VEHICLE_GAMMA_T, work, flat, inputs, new)
-    _accumulate(member_params, m, layout, SERVO_PHI_T, work, flat, servo0, servo)
+    _accumulate(member_params, m, layout, SERVO_PHI_T, work, flat, servo0, servo, True)
     _accumulate(member_params, m, layout, SERVO_GAMMA, work, flat, inputs, servo)
-    _accumulate(member_params, m, layout, SERVO_PREDICTION, work, flat, servo0, prediction)
+    _accumulate(member_params, m, layout, SERVO_PREDICTION, work, flat, servo0, prediction, True)
     max_deflection_rad, max_rate_rad_s = shared[MAX_DEFLECTION_RAD], shared[MAX_RATE_RAD_S]
     margin = 1.0 - 1e-9  # round-off between the prediction and the sub-steps: err towards sub-stepping
     any_limited = False
@@ -464,17 +489,16 @@ def _advance_chunk(
                     work[new + i, c] = work[limited + i, c]
 
     # Sensors (Eqs. [53]-[54]) and loads (Eq. [13]; M = EI dpsi/dx over the yield moment).
-    _accumulate(member_params, m, layout, SENSOR_T, work, flat, new, measured)
+    _accumulate(member_params, m, layout, SENSOR_T, work, flat, new, measured, True)
     for e in range(n_eta):
         for c in range(width):
             work[eta + e, c] = work[new + FIRST_MODAL_STATE - 3 + 1 + 2 * e, c]
-    _accumulate(member_params, m, layout, LOADS, work, flat, eta, stations)
-    for k in range(n_defl):
+    _accumulate(member_params, m, layout, LOADS, work, flat, eta, stations, True)
+    for k in range(n_stations):
+        p = peaks if k < n_defl else peaks + 1  # peak deflection, then the load fraction
         for c in range(width):
-            work[peaks, c] = max(work[peaks, c], abs(work[stations + k, c]))
-    for k in range(n_defl, n_stations):
-        for c in range(width):
-            work[peaks + 1, c] = max(work[peaks + 1, c], abs(work[stations + k, c]))
+            value = abs(work[stations + k, c])
+            work[p, c] = value if value > work[p, c] else work[p, c]
 
     # Per env: turbulence, clock, reward, episode end, observation, outputs.
     scalars = layout[MEMBER_SCALARS, 0]
@@ -636,11 +660,12 @@ class Workspace(NamedTuple):
 
     order: np.ndarray  # (n_env,) int64 envs by member
     chunks: np.ndarray  # (max_chunks, 3) int64
-    scratch: FloatArray  # (n_threads, ROWS_PER_CHUNK * scratch_rows)
+    scratch: FloatArray  # (max threads, ROWS_PER_CHUNK * scratch_rows)
 
     @classmethod
     def for_batch(cls, n_envs: int, n_members: int, n_states: int, n_eta: int, n_stations: int, substeps: int) -> Workspace:
-        threads = numba.get_num_threads() if n_envs >= PARALLEL_FROM_ENVS else 1
+        # One scratch row per thread numba may ever run (set_num_threads cannot exceed it).
+        threads = MAX_THREADS if n_envs >= PARALLEL_FROM_ENVS else 1
         return cls(
             np.zeros(n_envs, dtype=np.int64),
             np.zeros((max_chunks(n_envs, n_members), 3), dtype=np.int64),
@@ -660,6 +685,73 @@ def bind_step(data: KernelData, state: BatchState, work: Workspace) -> Callable[
     kernel = _step_serial
     if n_envs >= PARALLEL_FROM_ENVS:
         kernel = _step_parallel
-        if threads < numba.get_num_threads():  # one scratch row per thread, or threads would share it
-            raise RuntimeError(f"numba runs {numba.get_num_threads()} threads; the workspace has {threads}")
+        if threads < MAX_THREADS:  # one scratch row per thread, or threads would share it
+            raise RuntimeError(f"numba may run {MAX_THREADS} threads; the workspace has {threads}")
     return functools.partial(kernel, *data, *state, *work)
+
+
+@numba.njit(cache=True)
+def reset_envs(
+    shared: FloatArray, floats: FloatArray, ints: np.ndarray, streams: np.ndarray, n_members: int, rows: np.ndarray
+) -> None:
+    """Reset the envs ``rows`` from their streams, in the order of ``LauncherCore.reset_rows``'s
+    numpy version: dispersion member, step amplitude and onset, stationary Dryden state."""
+    n_states = floats.shape[1] - N_EXTRA_COLUMNS
+    for row in rows:
+        ints[row, MEMBER] = int(uniform(streams, row) * n_members) if n_members > 1 else 0
+        ints[row, STEP_COUNT] = 0
+        for k in range(floats.shape[1]):
+            floats[row, k] = 0.0
+        if shared[RANDOM_STEP] > 0.0:
+            amplitude_deg = shared[RANDOM_STEP_MAX_DEG] * (2.0 * uniform(streams, row) - 1.0)
+            floats[row, n_states + AMPLITUDE_COLUMN] = amplitude_deg * (math.pi / 180.0)
+            floats[row, n_states + ONSET_COLUMN] = shared[RANDOM_ONSET_MAX_S] * uniform(streams, row)
+        else:
+            floats[row, n_states + AMPLITUDE_COLUMN] = shared[PITCH_COMMAND_RAD]
+        z0, z1 = normal_pair(streams, row)
+        f = GUST_STATIONARY
+        floats[row, n_states + GUST_COLUMN] = z0 * shared[f] + z1 * shared[f + 1]
+        floats[row, n_states + GUST_COLUMN + 1] = z0 * shared[f + 2] + z1 * shared[f + 3]
+
+
+@numba.njit(cache=True)
+def write_reset_outputs(
+    member_params: FloatArray,
+    layout: np.ndarray,
+    shared: FloatArray,
+    floats: FloatArray,
+    ints: np.ndarray,
+    rows: np.ndarray,
+    observation: np.ndarray,
+    out: FloatArray,
+) -> None:
+    """Observations and output rows of just-reset envs, as ``initial_observation`` and
+    ``initial_signals`` give them: zero states, bias-only measurements, reward 0, no flags."""
+    n_states = floats.shape[1] - N_EXTRA_COLUMNS
+    g_col = n_states + GUST_COLUMN
+    scalars = layout[MEMBER_SCALARS, 0]
+    for row in rows:
+        command = _command_rad(shared, floats, row, n_states, 0.0)
+        bias = shared[SENSOR_BIAS_RAD]
+        gust_m_s = floats[row, g_col] * shared[GUST_OUTPUT] + floats[row, g_col + 1] * shared[GUST_OUTPUT + 1]
+        alpha_turb = gust_m_s / shared[VELOCITY_M_S]
+        for i in range(out.shape[1]):
+            out[row, i] = 0.0
+        out[row, THETA_CMD] = command
+        out[row, THETA_MEAS] = bias
+        out[row, Q_MEAS] = bias
+        out[row, ALPHA_TURB] = alpha_turb
+        out[row, GUST_M_S] = gust_m_s
+        out[row, QBAR_ALPHA] = member_params[ints[row, MEMBER], scalars] * alpha_turb
+        if shared[FULL_OBSERVATION] > 0.0:
+            for k in range(n_states):
+                observation[row, k] = 0.0
+            observation[row, n_states] = floats[row, g_col]
+            observation[row, n_states + 1] = floats[row, g_col + 1]
+            observation[row, n_states + 2] = command
+            observation[row, n_states + 3] = 0.0
+        else:
+            observation[row, 0] = command - bias
+            observation[row, 1] = bias
+            observation[row, 2] = command
+            observation[row, 3] = 0.0

@@ -52,6 +52,12 @@ def next_uint64(state: np.ndarray, row: int) -> np.uint64:
 
 
 @numba.njit(cache=True, inline="always")
+def uniform(state: np.ndarray, row: int) -> float:
+    """A uniform in [0, 1) (53 random bits) from env ``row``'s stream."""
+    return float(next_uint64(state, row) >> np.uint64(11)) * _INV_2_53
+
+
+@numba.njit(cache=True, inline="always")
 def normal_pair(state: np.ndarray, row: int) -> tuple[float, float]:
     """Two independent standard normals (Box-Muller) from two draws of env ``row``'s stream."""
     u1 = (float(next_uint64(state, row) >> np.uint64(11)) + 1.0) * _INV_2_53  # (0, 1]: log is finite
