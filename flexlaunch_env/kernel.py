@@ -33,7 +33,7 @@ import numba
 import numpy as np
 
 from flexlaunch_env.beam import FloatArray
-from flexlaunch_env.noise import normal_pair, uniform
+from flexlaunch_env.noise import INV_2_53
 from flexlaunch_env.simulator import EPS, EPS_DDOT, EPS_DOT, zoh
 from flexlaunch_env.statespace import LinearModel
 
@@ -219,6 +219,49 @@ class KernelData(NamedTuple):
             raise ValueError(f"expected {GUST_TRANSITION_T} settings, got {len(settings)}")
         shared = np.concatenate([head, *(np.ravel(part) for part in gust), np.ravel(schedule)])
         return cls(member_params, layout, shared)
+
+
+# Per-env random streams: xoshiro256++ and the polar method, as noise.py does in numpy.
+
+
+@numba.njit(cache=True, inline="always")
+def _rotl(x: np.uint64, k: int) -> np.uint64:
+    return (x << np.uint64(k)) | (x >> np.uint64(64 - k))
+
+
+@numba.njit(cache=True, inline="always")
+def next_uint64(state: np.ndarray, row: int) -> np.uint64:
+    """xoshiro256++: the next 64-bit output of env ``row``'s stream, advancing it in place."""
+    s0, s1, s2, s3 = state[row, 0], state[row, 1], state[row, 2], state[row, 3]
+    result = _rotl(s0 + s3, 23) + s0
+    t = s1 << np.uint64(17)
+    s2 ^= s0
+    s3 ^= s1
+    s1 ^= s2
+    s0 ^= s3
+    s2 ^= t
+    s3 = _rotl(s3, 45)
+    state[row, 0], state[row, 1], state[row, 2], state[row, 3] = s0, s1, s2, s3
+    return result
+
+
+@numba.njit(cache=True, inline="always")
+def uniform(state: np.ndarray, row: int) -> float:
+    """A uniform in [0, 1) (53 random bits) from env ``row``'s stream."""
+    return float(next_uint64(state, row) >> np.uint64(11)) * INV_2_53
+
+
+@numba.njit(cache=True, inline="always")
+def normal_pair(state: np.ndarray, row: int) -> tuple[float, float]:
+    """Two independent standard normals from env ``row``'s stream: Marsaglia's polar method
+    (Marsaglia & Bray 1964), a point drawn uniformly in the unit disc (about 1.27 tries)."""
+    while True:
+        u = 2.0 * uniform(state, row) - 1.0
+        v = 2.0 * uniform(state, row) - 1.0
+        s = u * u + v * v
+        if 0.0 < s < 1.0:
+            factor = math.sqrt(-2.0 * math.log(s) / s)
+            return u * factor, v * factor
 
 
 @numba.njit(cache=True, inline="always")

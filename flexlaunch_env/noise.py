@@ -2,24 +2,22 @@
 
 Each env owns a xoshiro256++ generator (Blackman & Vigna, "Scrambled linear pseudorandom
 number generators", ACM TOMS 2021): 256 bits of state, seeded at every seeded reset from the
-env's seed. Standard normals come in pairs from the Box-Muller transform
-(Box & Muller 1958). The compiled step draws from the streams in place, in parallel and
-without Python calls; ``normal_pairs`` is the same generator in numpy, for the numpy step.
-Both give identical uniforms, and normals equal to libm round-off.
+env's seed. Standard normals come in pairs from Marsaglia's polar method (no trigonometric
+functions). The compiled step draws from the streams in place, in parallel and without
+Python calls, with ``kernel.next_uint64`` / ``uniform`` / ``normal_pair``; the functions here
+are the same generator in numpy, for the numpy step and for resets. Both give identical
+uniforms, and normals equal to libm round-off. (The compiled versions live in kernel.py
+because numba refreshes a cached function only when its own file changes.)
 """
 
 from __future__ import annotations
 
-import math
-
-import numba
 import numpy as np
 
 from flexlaunch_env.beam import FloatArray
 
 STATE_WORDS = 4
-_TWO_PI = 2.0 * math.pi
-_INV_2_53 = 2.0**-53
+INV_2_53 = 2.0**-53
 
 
 def seed_state(rng: np.random.Generator) -> np.ndarray:
@@ -28,43 +26,6 @@ def seed_state(rng: np.random.Generator) -> np.ndarray:
         state = rng.integers(0, 2**64, size=STATE_WORDS, dtype=np.uint64)
         if state.any():
             return state
-
-
-@numba.njit(cache=True, inline="always")
-def _rotl(x: np.uint64, k: int) -> np.uint64:
-    return (x << np.uint64(k)) | (x >> np.uint64(64 - k))
-
-
-@numba.njit(cache=True, inline="always")
-def next_uint64(state: np.ndarray, row: int) -> np.uint64:
-    """xoshiro256++: the next 64-bit output of env ``row``'s stream, advancing it in place."""
-    s0, s1, s2, s3 = state[row, 0], state[row, 1], state[row, 2], state[row, 3]
-    result = _rotl(s0 + s3, 23) + s0
-    t = s1 << np.uint64(17)
-    s2 ^= s0
-    s3 ^= s1
-    s1 ^= s2
-    s0 ^= s3
-    s2 ^= t
-    s3 = _rotl(s3, 45)
-    state[row, 0], state[row, 1], state[row, 2], state[row, 3] = s0, s1, s2, s3
-    return result
-
-
-@numba.njit(cache=True, inline="always")
-def uniform(state: np.ndarray, row: int) -> float:
-    """A uniform in [0, 1) (53 random bits) from env ``row``'s stream."""
-    return float(next_uint64(state, row) >> np.uint64(11)) * _INV_2_53
-
-
-@numba.njit(cache=True, inline="always")
-def normal_pair(state: np.ndarray, row: int) -> tuple[float, float]:
-    """Two independent standard normals (Box-Muller) from two draws of env ``row``'s stream."""
-    u1 = (float(next_uint64(state, row) >> np.uint64(11)) + 1.0) * _INV_2_53  # (0, 1]: log is finite
-    u2 = float(next_uint64(state, row) >> np.uint64(11)) * _INV_2_53
-    radius = math.sqrt(-2.0 * math.log(u1))
-    angle = _TWO_PI * u2
-    return radius * math.cos(angle), radius * math.sin(angle)
 
 
 def _next_uint64_rows(state: np.ndarray) -> np.ndarray:
@@ -88,13 +49,22 @@ def _rotl_rows(x: np.ndarray, k: int) -> np.ndarray:
 
 def uniforms(state: np.ndarray) -> FloatArray:
     """One uniform in [0, 1) per row of state (n, 4), 53 random bits each."""
-    return (_next_uint64_rows(state) >> np.uint64(11)).astype(np.float64) * _INV_2_53
+    return (_next_uint64_rows(state) >> np.uint64(11)).astype(np.float64) * INV_2_53
 
 
 def normal_pairs(state: np.ndarray) -> FloatArray:
-    """``normal_pair`` for every row of state (n, 4): standard normals (n, 2)."""
-    u1 = ((_next_uint64_rows(state) >> np.uint64(11)).astype(np.float64) + 1.0) * _INV_2_53
-    u2 = (_next_uint64_rows(state) >> np.uint64(11)).astype(np.float64) * _INV_2_53
-    radius = np.sqrt(-2.0 * np.log(u1))
-    angle = _TWO_PI * u2
-    return np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=1)
+    """``normal_pair`` for every row of state (n, 4): standard normals (n, 2). Rows whose point
+    falls outside the disc draw again, alone, as ``normal_pair`` does."""
+    pairs = np.empty((state.shape[0], 2))
+    pending = np.arange(state.shape[0])
+    while pending.size:
+        streams = state[pending]
+        u = 2.0 * uniforms(streams) - 1.0
+        v = 2.0 * uniforms(streams) - 1.0
+        state[pending] = streams
+        s = u * u + v * v
+        inside = (s > 0.0) & (s < 1.0)
+        factor = np.sqrt(-2.0 * np.log(s[inside]) / s[inside])
+        pairs[pending[inside]] = np.column_stack([u[inside] * factor, v[inside] * factor])
+        pending = pending[~inside]
+    return pairs

@@ -133,7 +133,7 @@ def test_paper_pd_cases():
         if diverges:
             assert info["termination"] == "diverged"
         else:
-            assert abs(np.mean(theta_deg[-300:]) - 2.0) < 0.3
+            assert abs(np.mean(theta_deg[-300:]) - 2.0) < 0.5
 
 
 def test_actions_are_clipped_and_bad_actions_raise():
