@@ -326,10 +326,7 @@ class LauncherCore:
         self.state = BatchState(floats, ints, np.zeros((n_envs, STATE_WORDS), dtype=np.uint64))
         self._member_qbar_pa = np.array([m.model.vehicle.flight.dynamic_pressure_pa for m in self.members])
         self.kernel_data = self._kernel_data()
-        loads = self.loads
-        self.workspace = Workspace.for_batch(
-            n_envs, len(self.members), n_x, loads.eta_columns.size, loads.stacked.shape[1], config.substeps
-        )
+        self.workspace = self._workspace()
         self._every_env_reset = False
         self._bind_state()
 
@@ -361,12 +358,26 @@ class LauncherCore:
         self._compiled_step = kernel.bind_step(self.kernel_data, self.state, self.workspace)
 
     def __getstate__(self) -> dict[str, Any]:
-        """Pickle without the views (pickle would copy them apart from the state they view)."""
-        return {key: value for key, value in self.__dict__.items() if key not in self._STATE_VIEWS}
+        """Pickle without the views (pickle would copy them apart from the state they view) and
+        without the scratch workspace (sized for this process's threads)."""
+        dropped = {*self._STATE_VIEWS, "workspace"}
+        return {key: value for key, value in self.__dict__.items() if key not in dropped}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+        self.workspace = self._workspace()
         self._bind_state()
+
+    def _workspace(self) -> Workspace:
+        loads = self.loads
+        return Workspace.for_batch(
+            self.n_envs,
+            len(self.members),
+            self.model.n_states,
+            loads.eta_columns.size,
+            loads.stacked.shape[1],
+            self.config.substeps,
+        )
 
     def _kernel_data(self) -> KernelData:
         config, weights = self.config, self.config.reward
@@ -438,6 +449,8 @@ class LauncherCore:
     def reset_rows(self, rows: np.ndarray, seeds: Sequence[int | None] | None = None) -> None:
         """Reset the given envs, all at once; a seed re-seeds that env's stream, None continues it."""
         rows = np.asarray(rows, dtype=np.int64)
+        if rows.ndim != 1 or (rows.size and (rows.min() < 0 or rows.max() >= self.n_envs)):
+            raise ValueError(f"rows must be indices in [0, {self.n_envs}), got {rows}")
         for position, row in enumerate(rows):
             seed = None if seeds is None else seeds[position]
             if seed is not None:
@@ -526,9 +539,11 @@ class LauncherCore:
 
     def step_compiled(self, action: FloatArray) -> StepResult:
         """The compiled step (``kernel.py``); equal to ``step_reference`` to round-off."""
+        actions = np.ascontiguousarray(action, dtype=np.float64)
+        if actions.shape != (self.n_envs,):  # the compiled code does not check its indices
+            raise ValueError(f"actions have shape {actions.shape}; expected ({self.n_envs},)")
         observation = np.empty((self.n_envs, self.observation_size), dtype=np.float32)
         outputs = np.empty((self.n_envs, kernel.N_OUTPUTS))
-        actions = np.ascontiguousarray(action, dtype=np.float64)
         self._compiled_step(actions, observation, outputs)
         return StepResult(observation, outputs)
 

@@ -541,7 +541,7 @@ def _advance_chunk(
         p = peaks if k < n_defl else peaks + 1  # peak deflection, then the load fraction
         for c in range(width):
             value = abs(work[stations + k, c])
-            work[p, c] = value if value > work[p, c] else work[p, c]
+            work[p, c] = value if value > work[p, c] or value != value else work[p, c]  # NaN wins, as in np.max
 
     # Per env: turbulence, clock, reward, episode end, observation, outputs.
     scalars = layout[MEMBER_SCALARS, 0]

@@ -60,14 +60,19 @@ class FlexLaunchSB3VecEnv(VecEnv):
 
     # --- SB3 VecEnv API -----------------------------------------------------------------
     def reset(self) -> np.ndarray:
+        """As a Gymnasium env's reset: envs given a seed (``seed()``), and all on the first
+        reset, re-seed their streams; the others continue them."""
+        first = not getattr(self, "_was_reset", False)
+        child: list[int | None] = []
         for row, seed in enumerate(self._seeds):
             if seed is not None:
                 self._env_generators[row], _ = gym.utils.seeding.np_random(seed)
+            child.append(_child_seed(self._env_generators[row]) if seed is not None or first else None)
         self._reset_seeds()
+        self._was_reset = True
         observations = []
         for core, rows in zip(self.cores, self._slices, strict=True):
-            generators = self._env_generators[rows]
-            core.reset_rows(np.arange(core.n_envs), [_child_seed(generator) for generator in generators])
+            core.reset_rows(np.arange(core.n_envs), child[rows])
             observations.append(core.initial_observation())
         return np.concatenate(observations)
 

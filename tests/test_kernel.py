@@ -41,12 +41,20 @@ def _assert_steps_agree(compiled: tuple, reference: tuple) -> None:
             np.testing.assert_allclose(info[key], value, rtol=1e-8, atol=1e-12, err_msg=key)
 
 
-@pytest.mark.parametrize("options", CASES, ids=[str(case) for case in CASES])
-def test_compiled_step_equals_numpy_reference(options):
+WIDE_CASES = [(40, {"dispersion": 1.0, "dispersion_pool": 3, "command": "random_step"}), (300, {"preset": "fig15"})]
+
+
+@pytest.mark.parametrize(
+    ("n", "options"),
+    [(7, case) for case in CASES] + WIDE_CASES,
+    ids=[f"{n} envs {case}" for n, case in [(7, c) for c in CASES] + WIDE_CASES],
+)
+def test_compiled_step_equals_numpy_reference(n, options):
     """Full-swing random actions held for 8 steps (the servo meets its limits), short
     episodes that end and reset, every option that reaches the step: the compiled step and
-    the numpy reference agree in observations, rewards, flags and every signal."""
-    n, seed = 7, 3
+    the numpy reference agree in observations, rewards, flags and every signal. 7 envs run
+    the narrow loops, 40 the vectorised ones, 300 the parallel path."""
+    seed = 3
     common = {"episode_length_s": 0.6, **options}
     compiled = FlexLaunchVectorEnv(num_envs=n, **common)
     reference = FlexLaunchVectorEnv(num_envs=n, backend="numpy", **common)
@@ -59,7 +67,38 @@ def test_compiled_step_equals_numpy_reference(options):
         result = compiled.step(actions)
         _assert_steps_agree(result, reference.step(actions))
         limited += result[4]["cost_rate_limit"].sum()
-    assert limited > 50  # the limits were exercised
+    assert limited > 7 * n  # the limits were exercised
+
+
+def test_results_do_not_depend_on_the_thread_count():
+    """A 300-env batch stepped on one thread and on all of numba's threads: bit-identical."""
+    import numba
+
+    runs = []
+    for threads in (1, numba.config.NUMBA_NUM_THREADS):
+        numba.set_num_threads(threads)
+        try:
+            vector = FlexLaunchVectorEnv(num_envs=300, command="random_step", episode_length_s=0.3)
+            vector.reset(seed=1)
+            rng = np.random.default_rng(0)
+            runs.append([vector.step(rng.uniform(-1, 1, (300, 1)))[:2] for _ in range(40)])
+        finally:
+            numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    for (obs_a, reward_a), (obs_b, reward_b) in zip(*runs, strict=True):
+        np.testing.assert_array_equal(obs_a, obs_b)
+        np.testing.assert_array_equal(reward_a, reward_b)
+
+
+def test_bad_batch_inputs_raise_before_the_compiled_code():
+    """The compiled code checks no index: wrong action lengths and rows off the batch raise."""
+    core = LauncherCore(make_config(), 4)
+    core.reset_rows(np.arange(4), [0, 1, 2, 3])
+    with pytest.raises(ValueError, match=r"actions have shape \(1,\); expected \(4,\)"):
+        core.step(np.array([0.5]))
+    with pytest.raises(ValueError, match=r"rows must be indices in \[0, 4\)"):
+        core.reset_rows(np.array([4]))
+    with pytest.raises(ValueError, match=r"rows must be indices"):
+        core.reset_rows(np.array([-1]))
 
 
 def test_output_names_are_the_reference_signals():

@@ -29,11 +29,12 @@ def _compiled_pairs(state: np.ndarray, n: int) -> np.ndarray:
 
 
 def test_xoshiro256plusplus_known_answers():
-    """Seeded (1, 2, 3, 4), xoshiro256++ gives 41943041 first (the reference C code), and the
-    numpy version the same words."""
+    """Seeded (1, 2, 3, 4), xoshiro256++ gives 41943041, 58720359, 3588806011781223 (the
+    reference C code; the later words depend on the state update), and the numpy version the
+    same words."""
     compiled_state = np.array([[1, 2, 3, 4]], dtype=np.uint64)
     words = _compiled_words(compiled_state, 3)
-    assert int(words[0]) == 41943041
+    assert [int(w) for w in words] == [41943041, 58720359, 3588806011781223]
     numpy_state = np.array([[1, 2, 3, 4]], dtype=np.uint64)
     numpy_words = [int(noise._next_uint64_rows(numpy_state)[0]) for _ in range(3)]
     assert numpy_words == [int(w) for w in words]

@@ -49,6 +49,26 @@ def test_sb3_adapter_matches_single_envs_and_autoresets_in_step():
             assert done.all()  # 0.5 s at 100 Hz
 
 
+def test_sb3_adapter_second_reset_continues_the_streams():
+    """A second, unseeded reset continues each env's stream, as a single env's reset() does."""
+    from flexlaunch_env.sb3 import FlexLaunchSB3VecEnv
+
+    n, seed = 2, 5
+    vec = FlexLaunchSB3VecEnv(n, seed=seed)
+    vec.seed(seed)
+    vec.reset()
+    singles = [gym.make("FlexLaunch-v0") for _ in range(n)]
+    for i, env in enumerate(singles):
+        env.reset(seed=seed + i)
+    actions = np.full((n, 1), -0.2, dtype=np.float32)
+    for _ in range(5):
+        vec.step(actions)
+        for i, env in enumerate(singles):
+            env.step(actions[i])
+    observation = vec.reset()
+    np.testing.assert_array_equal(observation, np.array([env.reset()[0] for env in singles]))
+
+
 def test_ppo_learns_on_the_adapter_smoke():
     """Two PPO updates on the batched adapter run end to end (training machinery, not quality)."""
     from stable_baselines3 import PPO
