@@ -405,6 +405,14 @@ def _accumulate(
 
 
 @numba.njit(cache=True, inline="always")
+def _update_peak(work: FloatArray, peak_row: int, value_row: int) -> None:
+    """work[peak_row] = max(work[peak_row], |work[value_row]|) per env; NaN wins, as in np.max."""
+    for c in range(work.shape[1]):
+        value = abs(work[value_row, c])
+        work[peak_row, c] = value if value > work[peak_row, c] or value != value else work[peak_row, c]
+
+
+@numba.njit(cache=True, inline="always")
 def _limited_step(
     member_params: FloatArray,
     m: int,
@@ -513,13 +521,21 @@ def _advance_chunk(
     _accumulate(member_params, m, layout, SERVO_GAMMA, work, flat, inputs, servo)
     _accumulate(member_params, m, layout, SERVO_PREDICTION, work, flat, servo0, prediction, True)
     max_deflection_rad, max_rate_rad_s = shared[MAX_DEFLECTION_RAD], shared[MAX_RATE_RAD_S]
+    # flag: the largest |eps_dot| / limit or |eps| / limit, now or at a sub-step end, then 0/1
+    inverse_rate, inverse_deflection = 1.0 / max_rate_rad_s, 1.0 / max_deflection_rad
+    for c in range(width):
+        rate, deflection = abs(work[servo0 + 1, c]) * inverse_rate, abs(work[servo0 + 2, c]) * inverse_deflection
+        work[flag, c] = rate if rate > deflection else deflection
+    for j in range(n_sub):
+        for c in range(width):
+            rate = abs(work[prediction + 2 * j, c]) * inverse_rate
+            deflection = abs(work[prediction + 2 * j + 1, c]) * inverse_deflection
+            largest = rate if rate > deflection else deflection
+            work[flag, c] = largest if largest > work[flag, c] else work[flag, c]
     margin = 1.0 - 1e-9  # round-off between the prediction and the sub-steps: err towards sub-stepping
     any_limited = False
     for c in range(width):
-        near = abs(work[servo0 + 1, c]) >= margin * max_rate_rad_s or abs(work[servo0 + 2, c]) >= margin * max_deflection_rad
-        for j in range(n_sub):
-            near = near or abs(work[prediction + 2 * j, c]) >= margin * max_rate_rad_s
-            near = near or abs(work[prediction + 2 * j + 1, c]) >= margin * max_deflection_rad
+        near = work[flag, c] >= margin
         work[flag, c] = 1.0 if near else 0.0
         any_limited = any_limited or near
     if any_limited:
@@ -538,10 +554,7 @@ def _advance_chunk(
             work[eta + e, c] = work[new + FIRST_MODAL_STATE - 3 + 1 + 2 * e, c]
     _accumulate(member_params, m, layout, LOADS, work, flat, eta, stations, True)
     for k in range(n_stations):
-        p = peaks if k < n_defl else peaks + 1  # peak deflection, then the load fraction
-        for c in range(width):
-            value = abs(work[stations + k, c])
-            work[p, c] = value if value > work[p, c] or value != value else work[p, c]  # NaN wins, as in np.max
+        _update_peak(work, peaks if k < n_defl else peaks + 1, stations + k)
 
     # Per env: turbulence, clock, reward, episode end, observation, outputs.
     scalars = layout[MEMBER_SCALARS, 0]
