@@ -4,7 +4,7 @@ Per recorded episode, under ``{prefix}/ep{k:03d}/``:
 
 - ``signals/{attitude,actuator,modes,turbulence,loads,safety}/<name>``: scalar time series on
   the ``time`` timeline (seconds), sent once per episode with ``send_columns``;
-- ``vehicle/{axis,outline_upper,outline_lower,thrust,gyro}``: the deformed launcher every
+- ``vehicle/{axis,outline,thrust,gyro}``: the deformed launcher every
   ``frame_every_steps`` steps, deflection magnified (factor in the labels);
 
 and, static, ``{prefix}/mode_shapes/<mode>``: each elastic mode shape phi_i(x).
@@ -96,6 +96,8 @@ class RerunRecorder(gym.Wrapper):
         self.frame_every_steps = frame_every_steps
         self.episode = -1
         self._buffer: dict[str, list[float]] = {}
+        self._gimbal_rows: dict[int, np.ndarray] = {}
+        self._signal_keys: tuple[str, ...] = ()
         self._step = 0
         if recording is not None:
             self.rec = recording
@@ -156,12 +158,18 @@ class RerunRecorder(gym.Wrapper):
         return observation, reward, terminated, truncated, info
 
     def _append(self, info: dict[str, Any], reward: float) -> None:
-        for key in ("time_s", "reward", *(name for names in GROUPS.values() for name in names)):
-            self._buffer.setdefault(key, []).append(float(reward if key == "reward" else info[key]))
         model = self.core.model
-        state = self.core.x[0]
-        for label, eta in zip(model.modes.labels, state[model.modal_slice][1::2], strict=True):
-            self._buffer.setdefault(f"eta_{label}", []).append(float(eta))
+        buffer = self._buffer
+        if not buffer:  # first step of a recorded episode
+            signal_keys = ("time_s", *(name for names in GROUPS.values() for name in names))
+            buffer.update({key: [] for key in (*signal_keys, "reward", *(f"eta_{label}" for label in model.modes.labels))})
+            self._signal_keys = signal_keys
+        for key in self._signal_keys:
+            buffer[key].append(float(info[key]))
+        buffer["reward"].append(float(reward))
+        etas = self.core.x[0, model.modal_slice][1::2].tolist()
+        for label, eta in zip(model.modes.labels, etas, strict=True):
+            buffer[f"eta_{label}"].append(eta)
 
     def flush(self) -> None:
         """Send the buffered episode's series as columns (one call per signal)."""
@@ -193,11 +201,10 @@ class RerunRecorder(gym.Wrapper):
         base = f"{self._base()}/vehicle"
         radius = core.vehicle.shell_radius_m
         self.rec.log(f"{base}/axis", rr.LineStrips2D([world(x, bent)], labels=[f"elastic axis x{factor:g}"]))
-        self.rec.log(f"{base}/outline_upper", rr.LineStrips2D([world(x, bent - radius)]))
-        self.rec.log(f"{base}/outline_lower", rr.LineStrips2D([world(x, bent + radius)]))
+        self.rec.log(f"{base}/outline", rr.LineStrips2D([world(x, bent - radius), world(x, bent + radius)]))
         gimbal = model.vehicle.engine.gimbal_x_m
         eta = state[model.modal_slice][1::2]
-        turn = float(state[5]) - (float(model.modes.sigma(gimbal)[0] @ eta) if eta.size else 0.0)
+        turn = float(state[5]) - (float(self._gimbal_rotation_row(int(core.member[0])) @ eta) if eta.size else 0.0)
         origin = world(np.array([gimbal]), np.array([float(np.interp(gimbal, x, bent))]))
         vector = np.array([[-4.0 * math.cos(turn), -4.0 * math.sin(turn)]]) @ rotation.T
         self.rec.log(f"{base}/thrust", rr.Arrows2D(origins=origin, vectors=vector, labels=["thrust (reversed)"]))
@@ -205,6 +212,14 @@ class RerunRecorder(gym.Wrapper):
             x_gyro = core.config.x_gyro_m
             gyro = world(np.array([x_gyro]), np.array([float(np.interp(x_gyro, x, bent))]))
             self.rec.log(f"{base}/gyro", rr.Points2D(gyro, radii=0.3, labels=[f"gyro {x_gyro} m"]))
+
+    def _gimbal_rotation_row(self, member: int) -> np.ndarray:
+        """Section rotation per unit modal coordinate at the gimbal for a dispersion member;
+        cached (it costs an interpolation of the mode shapes)."""
+        if member not in self._gimbal_rows:
+            model = self.core.members[member].model
+            self._gimbal_rows[member] = np.asarray(model.modes.sigma(model.vehicle.engine.gimbal_x_m)[0])
+        return self._gimbal_rows[member]
 
     def close(self) -> None:
         self.flush()
