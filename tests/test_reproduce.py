@@ -86,3 +86,14 @@ def test_speed_command_writes_json(tmp_path):
     assert set(results["vector_steps_per_s"]) == {"1", "64", "1024", "4096"}
     assert results["vector4096_peak_mb"] > 0 and results["ratios"]["single_vs_pendulum"] > 0
     assert results["vector4096_peak_mb"] < 200  # memory is not timing noise: this one is a hard target
+
+
+def test_single_env_speed_stays_near_pendulum():
+    """Regression guard, a ratio in one run (absolute timings are noise here): FlexLaunch-v0
+    through gym.make runs at 1.2-1.3x Pendulum-v1 on the 2-core machine; the numpy step ran
+    at 0.12x. Below 0.4x the compiled step has fallen out of the path."""
+    from flexlaunch_env.speed import single_env_steps_per_s
+
+    pendulum = single_env_steps_per_s("Pendulum-v1", 2000)
+    flexlaunch = single_env_steps_per_s("FlexLaunch-v0", 2000)
+    assert flexlaunch / pendulum > 0.4
