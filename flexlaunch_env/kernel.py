@@ -18,8 +18,11 @@ and the vehicle at the end of the step is
 one (n_v, n_v) and one (n_v, 3 N) product instead of N full-state products. One more product
 predicts the unstopped servo's (eps_dot, eps) at the N sub-step ends; an env it keeps clear
 of the limits takes the full-step ZOH (exact), and only the others run the sub-steps.
-Loops run in axpy order over contiguous rows of transposed matrices, so they vectorise
-without re-association: results do not depend on batch size or thread count.
+Envs run in chunks of ROWS_PER_CHUNK of one dispersion member, one env per column of a
+scratch block, so the products vectorise across envs; each sums its terms in one fixed
+order (no re-association), so results do not depend on batch size or thread count. The
+file also holds the compiled twins of noise.py's random streams and the compiled resets.
+The compiled code checks no index: ``LauncherCore`` validates shapes and rows first.
 """
 
 from __future__ import annotations
