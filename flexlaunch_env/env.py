@@ -121,7 +121,7 @@ class FlexLaunchEnv(gym.Env[np.ndarray, np.ndarray]):
         super().reset(seed=seed)
         if options:
             raise ValueError(f"reset options are not supported, got {sorted(options)}")
-        # A seeded (or first) reset re-creates the core's generator; later ones continue it.
+        # A seeded (or first) reset re-seeds the env's random stream; later ones continue it.
         reseed = seed is not None or not self._core_seeded
         self.core.reset_rows(np.array([0]), [_child_seed(self.np_random) if reseed else None])
         self._core_seeded = True
@@ -211,7 +211,7 @@ class FlexLaunchVectorEnv(VectorEnv):
             seeds = list(seed)
         first = not hasattr(self, "_seeded")
         child: list[int | None] = []
-        for row, value in enumerate(seeds):  # as N single envs: seeded or first resets re-create
+        for row, value in enumerate(seeds):  # as N single envs: seeded or first resets re-seed
             if value is not None or first:
                 self._env_generators[row], _ = gym.utils.seeding.np_random(value)
             child.append(_child_seed(self._env_generators[row]) if value is not None or first else None)
