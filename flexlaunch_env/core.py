@@ -262,7 +262,7 @@ def _build_member(vehicle: Vehicle, model_config: ModelConfig, dt_s: float, limi
     loads = LoadModel.for_model(model)
     outputs = np.vstack([model.C, loads.state_matrix(model.n_states)])
     simulator = DiscreteLauncher(model, dt_s, limits, substeps, outputs)
-    fields = member_fields(model, loads.stacked, dt_s, substeps, loads.engine_inertia_kg_m2)
+    fields = member_fields(simulator, loads.stacked, loads.engine_inertia_kg_m2)
     return _Member(model, simulator, loads, tuple(fields))
 
 

@@ -37,8 +37,7 @@ import numpy as np
 
 from flexlaunch_env.beam import FloatArray
 from flexlaunch_env.noise import INV_2_53
-from flexlaunch_env.simulator import EPS, EPS_DDOT, EPS_DOT, zoh
-from flexlaunch_env.statespace import LinearModel
+from flexlaunch_env.simulator import EPS, EPS_DDOT, EPS_DOT, DiscreteLauncher, zoh
 
 SERVO_STATES = (EPS_DDOT, EPS_DOT, EPS)
 FIRST_MODAL_STATE = 6  # states 6, 7, ... are (eta_dot, eta) pairs (statespace.py)
@@ -146,29 +145,23 @@ PARALLEL_FROM_ENVS = 256  # smaller batches run on one thread
 MAX_THREADS: int = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]  # set_num_threads cannot exceed it
 
 
-def member_fields(
-    model: LinearModel, loads_stacked: FloatArray, dt_s: float, substeps: int, engine_inertia_kg_m2: float
-) -> list[FloatArray]:
-    """The split ZOH of one model at the control step dt_s with ``substeps`` sub-steps, by field."""
+def member_fields(simulator: DiscreteLauncher, loads_stacked: FloatArray, engine_inertia_kg_m2: float) -> list[FloatArray]:
+    """The split ZOH of one discretised model (its control step and sub-steps), by field."""
+    model, substeps = simulator.model, simulator.substeps
     servo = list(SERVO_STATES)
     vehicle = vehicle_columns(model.n_states)
     if np.any(model.A[np.ix_(servo, vehicle)]) or np.any(model.B[servo, 1]) or np.any(model.B[vehicle, 0]):
         raise ValueError("the compiled step needs a servo driven by eps_cmd alone and not fed back by the vehicle (Eq. [39])")
-    phi, gamma = zoh(model.A, model.B, dt_s)
-    sub_phi, sub_gamma = zoh(model.A, model.B, dt_s / substeps)
-    servo_phi, servo_gamma = zoh(model.A[np.ix_(servo, servo)], model.B[servo, :1], dt_s)
-    servo_sub_phi, servo_sub_gamma = zoh(model.A[np.ix_(servo, servo)], model.B[servo, :1], dt_s / substeps)
+    phi, gamma = simulator.phi, simulator.gamma
+    sub_phi, sub_gamma = simulator.sub_phi_t.T, simulator.sub_gamma_t.T
+    servo_phi, servo_gamma = zoh(model.A[np.ix_(servo, servo)], model.B[servo, :1], simulator.dt_s)
+    servo_sub_phi, servo_sub_gamma = zoh(model.A[np.ix_(servo, servo)], model.B[servo, :1], simulator.sub_dt_s)
     P, Q, R = sub_phi[np.ix_(vehicle, vehicle)], sub_phi[np.ix_(vehicle, servo)], sub_gamma[vehicle]
     powers = [np.eye(len(vehicle))]  # P^0 ... P^N
     for _ in range(substeps):
         powers.append(P @ powers[-1])
     limited_servo = np.hstack([powers[substeps - 1 - j] @ Q for j in range(substeps)])  # (n_v, 3 N)
     limited_gamma = np.sum([powers[substeps - 1 - j] @ R for j in range(substeps)], axis=0)
-    prediction = []  # the unstopped servo: s_j = F^j s_0 + sum_{i<j} F^i g eps_cmd
-    power, forced = np.eye(3), np.zeros(3)
-    for _ in range(substeps):
-        power, forced = servo_sub_phi @ power, servo_sub_phi @ forced + servo_sub_gamma[:, 0]
-        prediction.append(np.column_stack([power, forced])[1:])  # eps_dot and eps rows
     fields = {
         SERVO_SUB_PHI_T: servo_sub_phi.T,
         SERVO_SUB_GAMMA: servo_sub_gamma.T,
@@ -183,7 +176,7 @@ def member_fields(
         SENSOR_T: model.C[:, vehicle + servo].T,  # rows in scratch order: vehicle states, then servo
         LOADS: loads_stacked,
         MEMBER_SCALARS: np.array([[model.vehicle.flight.dynamic_pressure_pa, engine_inertia_kg_m2]]),
-        SERVO_PREDICTION: np.vstack(prediction).T,
+        SERVO_PREDICTION: simulator.servo_prediction,  # the unstopped servo at the sub-step ends
     }
     return [np.atleast_2d(np.asarray(fields[index], dtype=float)) for index in range(N_FIELDS)]
 

@@ -95,13 +95,14 @@ class FlexLaunchSB3VecEnv(VecEnv):
         infos: list[dict[str, Any]] = [{} for _ in range(core.n_envs)]
         if done.any():
             finished = np.nonzero(done)[0]
+            broke_up = result.broke_up  # a property computed over the batch: once, not per row
             for row in finished:
                 infos[row] = {
                     "terminal_observation": observation[row].copy(),
                     "TimeLimit.truncated": bool(truncated[row] and not terminated[row]),
-                    "termination": "break_up" if result.broke_up[row] else ("diverged" if terminated[row] else ""),
+                    "termination": "break_up" if broke_up[row] else ("diverged" if terminated[row] else ""),
                 }
-            core.reset_rows(finished)  # as a single env's unseeded reset: its generator continues
+            core.reset_rows(finished)  # as a single env's unseeded reset: its stream continues
             observation[finished] = core.initial_observation(finished)
         return observation, reward, done, infos
 

@@ -91,7 +91,7 @@ class DiscreteLauncher:
         n = model.n_states
         self.outputs_t = (np.zeros((0, n)) if outputs is None else np.asarray(outputs, dtype=float)).T.copy()
         n_out = self.outputs_t.shape[1]
-        prediction = self._servo_prediction()
+        prediction = self.servo_prediction = self._servo_prediction()
         self.transition = np.zeros((n + 2, n + n_out + prediction.shape[1]))
         self.transition[:n, :n] = self.phi.T
         self.transition[n:, :n] = self.gamma.T
