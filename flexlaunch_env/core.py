@@ -251,7 +251,6 @@ class _Member:
     model: LinearModel
     simulator: DiscreteLauncher
     loads: LoadModel
-    kernel_fields: tuple[FloatArray, ...]  # the compiled step's matrices (kernel.member_fields)
 
 
 @functools.lru_cache(maxsize=256)
@@ -262,8 +261,25 @@ def _build_member(vehicle: Vehicle, model_config: ModelConfig, dt_s: float, limi
     loads = LoadModel.for_model(model)
     outputs = np.vstack([model.C, loads.state_matrix(model.n_states)])
     simulator = DiscreteLauncher(model, dt_s, limits, substeps, outputs)
-    fields = member_fields(simulator, loads.stacked, loads.engine_inertia_kg_m2)
-    return _Member(model, simulator, loads, tuple(fields))
+    return _Member(model, simulator, loads)
+
+
+def peak_station_columns(loads: Sequence[LoadModel]) -> tuple[np.ndarray, int]:
+    """Columns of each member's ``stacked`` the compiled step evaluates: its peak stations
+    (``loads.peak_stations``), deflection then moment, each list padded to the longest of
+    the pool by repeating its last station (a repeat leaves a maximum unchanged).
+    Returns the (n_members, n_columns) indices and the number of deflection columns."""
+    n_deflection = max(model.deflection_peak_stations.size for model in loads)
+    n_moment = max(model.moment_peak_stations.size for model in loads)
+
+    def padded(stations: np.ndarray, size: int) -> np.ndarray:
+        return np.concatenate([stations, np.full(size - stations.size, stations[-1])])
+
+    columns = [
+        np.concatenate([padded(model.deflection_peak_stations, n_deflection), padded(model.moment_peak_stations, n_moment)])
+        for model in loads
+    ]
+    return np.stack(columns), n_deflection
 
 
 class StepResult(NamedTuple):
@@ -375,12 +391,17 @@ class LauncherCore:
             len(self.members),
             self.model.n_states,
             loads.eta_columns.size,
-            loads.stacked.shape[1],
+            self.kernel_data.layout[kernel.LOADS, 2],  # the peak stations (peak_station_columns)
             self.config.substeps,
         )
 
     def _kernel_data(self) -> KernelData:
         config, weights = self.config, self.config.reward
+        columns, n_deflection = peak_station_columns([member.loads for member in self.members])
+        member_matrices = [
+            member_fields(member.simulator, member.loads.stacked[:, stations], member.loads.engine_inertia_kg_m2)
+            for member, stations in zip(self.members, columns, strict=True)
+        ]
         settings = {
             kernel.ACTION_SCALE_RAD: self.action_scale_rad,
             kernel.MAX_DEFLECTION_RAD: self.limits.max_deflection_rad,
@@ -394,7 +415,7 @@ class LauncherCore:
             kernel.MAX_STEPS: config.max_steps,
             kernel.FULL_OBSERVATION: float(config.observation == "full"),
             kernel.USE_SCHEDULE: float(config.command == "schedule"),
-            kernel.N_DEFLECTION_STATIONS: self.loads.x_deflection_m.size,
+            kernel.N_DEFLECTION_STATIONS: n_deflection,
             kernel.W_TRACKING: weights.tracking,
             kernel.W_EFFORT: weights.effort,
             kernel.W_RATE: weights.rate,
@@ -416,7 +437,7 @@ class LauncherCore:
                 f"the compiled step expects modal displacements at states {expected_eta}, got {self.loads.eta_columns}"
             )
         return KernelData.pack(
-            [list(member.kernel_fields) for member in self.members],
+            member_matrices,
             settings,
             (self.gust_transition_t, self.gust_noise_t, self.gust_output, self.gust_stationary_factor),
             schedule,

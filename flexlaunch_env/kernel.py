@@ -128,7 +128,7 @@ SCHEDULE = GUST_STATIONARY + 4  # (k, 2) rows (t_s, theta_cmd_rad) to the end
     LIMITED_SERVO_T,  # (3 N, n_v) row 3 j + c: column c of P^(N-1-j) Q
     LIMITED_GAMMA_T,  # (2, n_v) (sum_j P^(N-1-j) R)^T
     SENSOR_T,  # (n_states, 2) C^T (Eqs. [53]-[54]), rows ordered vehicle states then servo
-    LOADS,  # (n_eta, n_stations) eta -> deflection (m) at the nodes, then moment / yield moment
+    LOADS,  # (n_eta, n_stations) eta -> deflection (m) at the peak nodes, then moment / yield moment at the peak midpoints
     MEMBER_SCALARS,  # (1, 2) qbar (Pa), engine swivel inertia I_e (kg m^2)
     SERVO_PREDICTION,  # (4, 2 N) (servo states, eps_cmd) -> (eps_dot, eps) at each sub-step end
     N_FIELDS,
@@ -145,7 +145,7 @@ PARALLEL_FROM_ENVS = 256  # smaller batches run on one thread
 MAX_THREADS: int = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]  # set_num_threads cannot exceed it
 
 
-def member_fields(simulator: DiscreteLauncher, loads_stacked: FloatArray, engine_inertia_kg_m2: float) -> list[FloatArray]:
+def member_fields(simulator: DiscreteLauncher, loads_matrix: FloatArray, engine_inertia_kg_m2: float) -> list[FloatArray]:
     """The split ZOH of one discretised model (its control step and sub-steps), by field."""
     model, substeps = simulator.model, simulator.substeps
     servo = list(SERVO_STATES)
@@ -174,7 +174,7 @@ def member_fields(simulator: DiscreteLauncher, loads_stacked: FloatArray, engine
         LIMITED_SERVO_T: limited_servo.T,
         LIMITED_GAMMA_T: limited_gamma.T,
         SENSOR_T: model.C[:, vehicle + servo].T,  # rows in scratch order: vehicle states, then servo
-        LOADS: loads_stacked,
+        LOADS: loads_matrix,  # (n_eta, n_stations): the peak stations (core.peak_station_columns)
         MEMBER_SCALARS: np.array([[model.vehicle.flight.dynamic_pressure_pa, engine_inertia_kg_m2]]),
         SERVO_PREDICTION: simulator.servo_prediction,  # the unstopped servo at the sub-step ends
     }

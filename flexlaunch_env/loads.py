@@ -11,6 +11,12 @@
   from thrust and drag is not in the linear model, so the limit is optimistic;
 - engine actuation moment M_e = I_e eps_ddot (Section VI, Fig. 11);
 - qbar * alpha, with alpha the aerodynamic angle of attack including turbulence.
+
+Peak stations. The peaks max_x |u(x)| and max_x |M(x)| / M_yield(x) are maxima of |c_k . eta|
+over the stations' columns c_k, a support function of the points {+c_k, -c_k}: for every
+eta it is attained at a vertex of their convex hull. ``peak_stations`` keeps the vertices
+(and anything within round-off of the hull's boundary), so the compiled step evaluates the
+peaks at 15 + 17 stations instead of 43 + 42 (default vehicle) with the same result.
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
 from flexlaunch_env.beam import FloatArray
 from flexlaunch_env.simulator import EPS_DDOT
@@ -41,6 +48,8 @@ class LoadModel:
     yield_moment_n_m: FloatArray
     engine_inertia_kg_m2: float
     dynamic_pressure_pa: float
+    deflection_peak_stations: np.ndarray  # columns of ``stacked`` that can hold the peak deflection
+    moment_peak_stations: np.ndarray  # columns of ``stacked`` that can hold the peak load fraction
 
     @classmethod
     def for_model(cls, model: LinearModel) -> LoadModel:
@@ -59,6 +68,7 @@ class LoadModel:
         bending = np.array([kind == "bending" for kind in model.modes.kinds], dtype=float)
         deflection = model.deflection_matrix(x_nodes)[:, eta_columns] * bending
         fraction = model.bending_moment_matrix(midpoints)[:, eta_columns] / yield_moment[:, None]
+        n_nodes = x_nodes.size
         return cls(
             x_deflection_m=x_nodes,
             x_moment_m=midpoints,
@@ -67,6 +77,8 @@ class LoadModel:
             yield_moment_n_m=yield_moment,
             engine_inertia_kg_m2=vehicle.engine.swivel_inertia_kg_m2,
             dynamic_pressure_pa=vehicle.flight.dynamic_pressure_pa,
+            deflection_peak_stations=peak_stations(deflection.T),
+            moment_peak_stations=n_nodes + peak_stations(fraction.T),
         )
 
     def state_matrix(self, n_states: int) -> FloatArray:
@@ -100,3 +112,33 @@ class LoadModel:
             "engine_moment_n_m": self.engine_inertia_kg_m2 * x[:, EPS_DDOT],
             "qbar_alpha_pa_rad": self.dynamic_pressure_pa * (x[:, 0] + alpha_turb_rad),
         }
+
+
+# A station counts as inside the hull when its every facet inequality holds with this margin,
+# relative to the largest column; stations nearer the boundary are kept.
+HULL_MARGIN = 1e-9
+RANK_TOLERANCE = 1e-13  # singular values below this (relative) are round-off of exact zeros
+
+
+def peak_stations(columns: FloatArray) -> np.ndarray:
+    """Indices k of the columns (n_modes, n_stations) at which max_k |columns[:, k] . eta| is
+    attained for some eta: the vertices of the convex hull of {+c_k, -c_k} (see the module
+    docstring), found by Qhull in the columns' span. The peak over the kept stations equals
+    the peak over all, to HULL_MARGIN of the largest column times |eta|."""
+    n_modes, n_stations = columns.shape
+    norms = np.linalg.norm(columns, axis=0) if n_modes else np.zeros(n_stations)
+    scale = float(norms.max(initial=0.0))
+    if scale == 0.0:  # rigid vehicle or no deflection: every station reads 0
+        return np.zeros(min(n_stations, 1), dtype=np.int64)
+    _, singular, basis = np.linalg.svd(columns.T, full_matrices=False)
+    rank = int(np.sum(singular > RANK_TOLERANCE * singular[0]))
+    points = columns.T @ basis[:rank].T / scale  # (n_stations, rank), in the columns' span
+    if rank == 1:  # all stations on one line: the largest |c_k| hold the peak
+        return np.flatnonzero(np.abs(points[:, 0]) >= (1.0 - HULL_MARGIN) * np.abs(points[:, 0]).max())
+    try:
+        hull = ConvexHull(np.vstack([points, -points]))
+    except QhullError:  # degenerate in a way the rank test missed: keep every station
+        return np.arange(n_stations)
+    normals, offsets = hull.equations[:, :-1], hull.equations[:, -1]  # unit normals; inside: n . p + d <= 0
+    nearest_facet = (points @ normals.T + offsets).max(axis=1)
+    return np.flatnonzero(nearest_facet > -HULL_MARGIN)
