@@ -25,7 +25,7 @@ from flexlaunch_env import kernel
 from flexlaunch_env.beam import FloatArray
 from flexlaunch_env.kernel import SIGNAL_NAMES, BatchState, KernelData, Workspace, member_fields
 from flexlaunch_env.loads import LoadModel
-from flexlaunch_env.noise import STATE_WORDS, normal_pairs, seed_state, uniforms
+from flexlaunch_env.noise import STATE_WORDS, seed_state, standard_normals, uniforms
 from flexlaunch_env.simulator import EPS, EPS_DDOT, EPS_DOT, ActuatorLimits, DiscreteLauncher, StepReport
 from flexlaunch_env.statespace import LinearModel, ModelConfig, build_linear_model
 from flexlaunch_env.turbulence import DrydenVertical, sigma_w_for
@@ -493,7 +493,8 @@ class LauncherCore:
         else:
             self.amplitude_rad[rows] = math.radians(config.pitch_command_deg)
             self.onset_s[rows] = 0.0
-        self.gust[rows] = normal_pairs(streams) @ self.gust_stationary_factor.T  # stationary Dryden state
+        standard = np.column_stack([standard_normals(streams), standard_normals(streams)])
+        self.gust[rows] = standard @ self.gust_stationary_factor.T  # stationary Dryden state
         self.streams[rows] = streams
 
     def autoreset_rows(self, rows: np.ndarray, observation: np.ndarray, outputs: FloatArray) -> None:
@@ -534,9 +535,9 @@ class LauncherCore:
     def _current_noise(self) -> FloatArray:
         """This step's standard normals (n_env, 3) from each env's stream, as the compiled step
         draws them: 2 for the turbulence, then 1 for the sensors (drawn only with sensor noise)."""
-        gust = normal_pairs(self.streams)
-        sensor = normal_pairs(self.streams)[:, 0] if self.config.sensor_noise_rad > 0.0 else np.zeros(self.n_envs)
-        return np.column_stack([gust, sensor])
+        gust_0, gust_1 = standard_normals(self.streams), standard_normals(self.streams)
+        sensor = standard_normals(self.streams) if self.config.sensor_noise_rad > 0.0 else np.zeros(self.n_envs)
+        return np.column_stack([gust_0, gust_1, sensor])
 
     def measurements(self, sensor_noise: FloatArray, exact: FloatArray | None = None, rows: Any = ALL_ROWS) -> FloatArray:
         """(theta_meas, q_meas), shape (n_rows, 2), with optional noise and bias on both."""

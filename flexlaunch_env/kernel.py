@@ -36,7 +36,7 @@ import numba
 import numpy as np
 
 from flexlaunch_env.beam import FloatArray
-from flexlaunch_env.noise import INV_2_53
+from flexlaunch_env.noise import INV_2_53, MANTISSA_BITS, ZIGGURAT, ZIGGURAT_INV_R, ZIGGURAT_LAYERS, ZIGGURAT_R
 from flexlaunch_env.simulator import EPS, EPS_DDOT, EPS_DOT, DiscreteLauncher, zoh
 
 SERVO_STATES = (EPS_DDOT, EPS_DOT, EPS)
@@ -112,7 +112,11 @@ THETA_CMD, THETA_MEAS, Q_MEAS, ALPHA_TURB, GUST_M_S, QBAR_ALPHA = (
 GUST_NOISE_T = GUST_TRANSITION_T + 4  # (2, 2)
 GUST_OUTPUT = GUST_NOISE_T + 4  # (2,) w (m/s) from the Dryden state
 GUST_STATIONARY = GUST_OUTPUT + 2  # (2, 2) a factor of the stationary covariance (reset draws)
-SCHEDULE = GUST_STATIONARY + 4  # (k, 2) rows (t_s, theta_cmd_rad) to the end
+ZIGGURAT_K = GUST_STATIONARY + 4  # (256,) noise.ZIGGURAT's rows k, w, f
+ZIGGURAT_W = ZIGGURAT_K + ZIGGURAT_LAYERS
+ZIGGURAT_F = ZIGGURAT_W + ZIGGURAT_LAYERS
+SCHEDULE = ZIGGURAT_F + ZIGGURAT_LAYERS  # (k, 2) rows (t_s, theta_cmd_rad) to the end
+MAGNITUDE_MASK = np.uint64((1 << MANTISSA_BITS) - 1)
 
 # member_params (n_members, n_params): one model's matrices, at offsets given by the layout
 # (n_fields, 3) = (offset, rows, cols) per field. Matrices are transposed for axpy loops.
@@ -213,11 +217,11 @@ class KernelData(NamedTuple):
             head[index] = value
         if len(settings) != GUST_TRANSITION_T:
             raise ValueError(f"expected {GUST_TRANSITION_T} settings, got {len(settings)}")
-        shared = np.concatenate([head, *(np.ravel(part) for part in gust), np.ravel(schedule)])
+        shared = np.concatenate([head, *(np.ravel(part) for part in gust), ZIGGURAT.ravel(), np.ravel(schedule)])
         return cls(member_params, layout, shared)
 
 
-# Per-env random streams: xoshiro256++ and the polar method, as noise.py does in numpy.
+# Per-env random streams: xoshiro256++ and the ziggurat, as noise.py does in numpy.
 
 
 @numba.njit(cache=True, inline="always")
@@ -248,16 +252,30 @@ def uniform(state: np.ndarray, row: int) -> float:
 
 
 @numba.njit(cache=True, inline="always")
-def normal_pair(state: np.ndarray, row: int) -> tuple[float, float]:
-    """Two independent standard normals from env ``row``'s stream: Marsaglia's polar method
-    (Marsaglia & Bray 1964), a point drawn uniformly in the unit disc (about 1.27 tries)."""
+def standard_normal(state: np.ndarray, row: int, shared: FloatArray) -> float:
+    """A standard normal from env ``row``'s stream by the ziggurat (noise.py), its tables read
+    from ``shared``: the low 8 bits of a word pick the layer, the next the sign, 52 the
+    magnitude; inside the layer's rectangle (99 %) it is the normal, else a wedge or the tail."""
     while True:
-        u = 2.0 * uniform(state, row) - 1.0
-        v = 2.0 * uniform(state, row) - 1.0
-        s = u * u + v * v
-        if 0.0 < s < 1.0:
-            factor = math.sqrt(-2.0 * math.log(s) / s)
-            return u * factor, v * factor
+        word = next_uint64(state, row)
+        layer = int(word & np.uint64(0xFF))
+        word = word >> np.uint64(8)
+        negative = (word & np.uint64(1)) == np.uint64(1)
+        magnitude = (word >> np.uint64(1)) & MAGNITUDE_MASK
+        x = float(magnitude) * shared[ZIGGURAT_W + layer]
+        x = -x if negative else x
+        if float(magnitude) < shared[ZIGGURAT_K + layer]:
+            return x
+        if layer == 0:  # the tail beyond r (Marsaglia 1964)
+            while True:
+                xx = -ZIGGURAT_INV_R * math.log1p(-uniform(state, row))
+                yy = -math.log1p(-uniform(state, row))
+                if yy + yy > xx * xx:
+                    tail_negative = ((magnitude >> np.uint64(8)) & np.uint64(1)) == np.uint64(1)
+                    return -(ZIGGURAT_R + xx) if tail_negative else ZIGGURAT_R + xx
+        f_below, f_layer = shared[ZIGGURAT_F + layer - 1], shared[ZIGGURAT_F + layer]
+        if (f_below - f_layer) * uniform(state, row) + f_layer < math.exp(-0.5 * x * x):  # under the curve in the wedge
+            return x
 
 
 @numba.njit(cache=True, inline="always")
@@ -559,8 +577,9 @@ def _advance_chunk(
         row = order[lo + c]
         for k in range(n_states):  # scratch order (vehicle, then servo) back to state order
             floats[row, k] = work[new + (k if k < EPS_DDOT else (n_v + k - EPS_DDOT if k <= EPS else k - 3)), c]
-        gust_draw_0, gust_draw_1 = normal_pair(streams, row)
-        sensor_draw = normal_pair(streams, row)[0] if shared[SENSOR_NOISE_RAD] > 0.0 else 0.0
+        gust_draw_0 = standard_normal(streams, row, shared)
+        gust_draw_1 = standard_normal(streams, row, shared)
+        sensor_draw = standard_normal(streams, row, shared) if shared[SENSOR_NOISE_RAD] > 0.0 else 0.0
         gust_0, gust_1 = floats[row, g_col], floats[row, g_col + 1]
         t, q = GUST_TRANSITION_T, GUST_NOISE_T  # Dryden: one exact step driven by the env's stream
         floats[row, g_col] = gust_0 * shared[t] + gust_1 * shared[t + 2] + gust_draw_0 * shared[q] + gust_draw_1 * shared[q + 2]
@@ -760,7 +779,8 @@ def reset_envs(
             floats[row, n_states + ONSET_COLUMN] = shared[RANDOM_ONSET_MAX_S] * uniform(streams, row)
         else:
             floats[row, n_states + AMPLITUDE_COLUMN] = shared[PITCH_COMMAND_RAD]
-        z0, z1 = normal_pair(streams, row)
+        z0 = standard_normal(streams, row, shared)
+        z1 = standard_normal(streams, row, shared)
         f = GUST_STATIONARY
         floats[row, n_states + GUST_COLUMN] = z0 * shared[f] + z1 * shared[f + 1]
         floats[row, n_states + GUST_COLUMN + 1] = z0 * shared[f + 2] + z1 * shared[f + 3]
