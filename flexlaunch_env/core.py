@@ -283,22 +283,24 @@ def peak_station_columns(loads: Sequence[LoadModel]) -> tuple[np.ndarray, int]:
 
 
 class StepResult(NamedTuple):
-    """One step of a batch: observations and the output rows (kernel.OUTPUT_NAMES) per env."""
+    """One step of a batch: observations, the output rows (kernel.OUTPUT_NAMES) per env, and
+    the reward and episode-end flags as their own contiguous arrays."""
 
     observation: np.ndarray  # (n_env, observation_size) float32, a fresh buffer every step
     outputs: FloatArray  # (n_env, N_OUTPUTS): the signals, reward, terminated, truncated, broke_up
+    reward: FloatArray  # (n_env,)
+    terminated: np.ndarray  # (n_env,) bool
+    truncated: np.ndarray  # (n_env,) bool
 
-    @property
-    def reward(self) -> FloatArray:
-        return self.outputs[:, kernel.REWARD]
-
-    @property
-    def terminated(self) -> np.ndarray:
-        return self.outputs[:, kernel.TERMINATED] > 0.0
-
-    @property
-    def truncated(self) -> np.ndarray:
-        return self.outputs[:, kernel.TRUNCATED] > 0.0
+    @classmethod
+    def from_outputs(cls, observation: np.ndarray, outputs: FloatArray) -> StepResult:
+        return cls(
+            observation,
+            outputs,
+            outputs[:, kernel.REWARD].copy(),
+            outputs[:, kernel.TERMINATED] > 0.0,
+            outputs[:, kernel.TRUNCATED] > 0.0,
+        )
 
     @property
     def broke_up(self) -> np.ndarray:
@@ -344,6 +346,7 @@ class LauncherCore:
         self.kernel_data = self._kernel_data()
         self.workspace = self._workspace()
         self._every_env_reset = False
+        self._no_resets = np.zeros(n_envs, dtype=np.bool_)
         self._bind_state()
 
     _STATE_VIEWS = (
@@ -549,25 +552,50 @@ class LauncherCore:
         return measured
 
     # ------------------------------------------------------------------ step
-    def step(self, action: FloatArray) -> StepResult:
-        """Advance every env one control step under normalised actions (n_env,) float64."""
+    def step(self, action: FloatArray, resetting: np.ndarray | None = None) -> StepResult:
+        """Advance every env one control step under normalised actions (n_env,) float64.
+
+        ``resetting`` (n_env,) bool marks envs to reset instead (the vector env's autoreset):
+        their streams continue, their observation is the new episode's first, their output
+        row the reset state's signals, with reward 0 and no flags."""
         if not self._every_env_reset:
             if (self.step_count < 0).any():
                 raise RuntimeError("step() before every env of the batch was reset")
             self._every_env_reset = True
+        if resetting is None:
+            resetting = self._no_resets
+        elif resetting.dtype != np.bool_ or resetting.shape != (self.n_envs,):
+            raise ValueError(f"resetting must be a bool array of shape ({self.n_envs},), got {resetting.dtype} {resetting.shape}")
         if self.config.backend == "numpy":
-            return self.step_reference(action)
-        return self.step_compiled(action)
+            return self._step_reference_resetting(action, resetting)
+        return self.step_compiled(action, resetting)
 
-    def step_compiled(self, action: FloatArray) -> StepResult:
+    def step_compiled(self, action: FloatArray, resetting: np.ndarray) -> StepResult:
         """The compiled step (``kernel.py``); equal to ``step_reference`` to round-off."""
         actions = np.ascontiguousarray(action, dtype=np.float64)
         if actions.shape != (self.n_envs,):  # the compiled code does not check its indices
             raise ValueError(f"actions have shape {actions.shape}; expected ({self.n_envs},)")
-        observation = np.empty((self.n_envs, self.observation_size), dtype=np.float32)
-        outputs = np.empty((self.n_envs, kernel.N_OUTPUTS))
-        self._compiled_step(actions, observation, outputs)
-        return StepResult(observation, outputs)
+        n = self.n_envs
+        result = StepResult(
+            np.empty((n, self.observation_size), dtype=np.float32),
+            np.empty((n, kernel.N_OUTPUTS)),
+            np.empty(n),
+            np.empty(n, dtype=np.bool_),
+            np.empty(n, dtype=np.bool_),
+        )
+        self._compiled_step(actions, resetting, *result)
+        return result
+
+    def _step_reference_resetting(self, action: FloatArray, resetting: np.ndarray) -> StepResult:
+        """The numpy step, then the resets: the resetting envs' streams skip the step."""
+        rows = np.flatnonzero(resetting)
+        streams = self.streams[rows]
+        result = self.step_reference(action)
+        if not rows.size:
+            return result
+        self.streams[rows] = streams
+        self.autoreset_rows(rows, result.observation, result.outputs)
+        return StepResult.from_outputs(result.observation, result.outputs)
 
     def step_reference(self, action: FloatArray) -> StepResult:
         """The numpy step: the simulator's full-state sub-steps, then loads, reward and signals."""
@@ -609,7 +637,7 @@ class LauncherCore:
         measured = self.measurements(noise[:, 2], outputs[:, :2])
         signals = self.signals(measured, command, eps_cmd, alpha_turb, loads, report)
         columns = [signals[name] for name in SIGNAL_NAMES] + [reward, terminated, truncated, broke_up]
-        return StepResult(self.observation(measured, command), np.stack(columns, axis=1).astype(float))
+        return StepResult.from_outputs(self.observation(measured, command), np.stack(columns, axis=1).astype(float))
 
     def _simulate(self, inputs: FloatArray) -> tuple[FloatArray, FloatArray, Any]:
         if len(self.members) == 1:

@@ -128,8 +128,8 @@ class FlexLaunchEnv(gym.Env[np.ndarray, np.ndarray]):
         return self.core.initial_observation()[0], {}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        observation, outputs = self.core.step(validate_single_action(action))
-        values = outputs[0].tolist()  # OUTPUT_NAMES
+        result = self.core.step(validate_single_action(action))
+        observation, values = result.observation, result.outputs[0].tolist()  # OUTPUT_NAMES
         info: dict[str, Any] = dict(zip(SIGNAL_NAMES, values[:N_SIGNALS], strict=True))
         terminated, truncated = values[TERMINATED] > 0.0, values[TRUNCATED] > 0.0
         if terminated:
@@ -141,6 +141,9 @@ class FlexLaunchEnv(gym.Env[np.ndarray, np.ndarray]):
         if self.render_mode != "rgb_array":
             return None
         return self.core.frame(0)
+
+
+TERMINATION_LABELS = np.array(["", "diverged", "break_up"])  # info["termination"] by code
 
 
 def _child_seed(generator: np.random.Generator) -> int:
@@ -164,7 +167,7 @@ def validate_actions(action: Any, n_envs: int) -> np.ndarray:
     if array.shape != expected and not (n_envs == 1 and array.shape in {(), (1, 1)}) and array.shape != (n_envs,):
         raise ValueError(f"action has shape {array.shape}; expected {expected}")
     flat = array.reshape(n_envs)
-    if not np.all(np.isfinite(flat)):
+    if not math.isfinite(float(flat @ flat)) and not np.all(np.isfinite(flat)):  # one product first: cheap when finite
         raise ValueError(f"action contains NaN or inf: {flat[~np.isfinite(flat)][:4]}")
     return flat
 
@@ -221,22 +224,11 @@ class FlexLaunchVectorEnv(VectorEnv):
         return self.core.initial_observation(), {}
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        values = validate_actions(actions, self.num_envs)
-        rows = np.nonzero(self._autoreset)[0]
-        streams = self.core.streams[rows]  # rows being reset: their random streams skip this step
-        result = self.core.step(values)
-        observation, reward = result.observation, result.reward.copy()
-        terminated, truncated = result.terminated, result.truncated
-        if rows.size:
-            self.core.streams[rows] = streams
-            self.core.autoreset_rows(rows, observation, result.outputs)  # unseeded: the streams continue
-            reward[rows] = 0.0
-            terminated[rows] = False
-            truncated[rows] = False
+        result = self.core.step(validate_actions(actions, self.num_envs), self._autoreset)  # resets in the step
+        observation, reward, terminated, truncated = result.observation, result.reward, result.terminated, result.truncated
         info: dict[str, Any] = result.signal_dict()
-        if terminated.any():  # labelled after the autoreset mask, so reset rows carry no label
-            label = np.zeros(self.num_envs, dtype="<U8")
-            label[terminated] = np.where(result.broke_up[terminated], "break_up", "diverged")
-            info["termination"] = label
+        if terminated.any():  # the reset rows carry no flag, hence no label
+            codes = terminated.view(np.int8) + (result.outputs[:, BROKE_UP] > 0.0).view(np.int8)  # 0, 1 diverged, 2 break-up
+            info["termination"] = TERMINATION_LABELS.take(codes)
         self._autoreset = terminated | truncated
         return observation, reward, terminated, truncated, info

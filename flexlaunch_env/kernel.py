@@ -36,7 +36,7 @@ import numba
 import numpy as np
 
 from flexlaunch_env.beam import FloatArray
-from flexlaunch_env.noise import INV_2_53, MANTISSA_BITS, ZIGGURAT, ZIGGURAT_INV_R, ZIGGURAT_LAYERS, ZIGGURAT_R
+from flexlaunch_env.noise import INV_2_53, MANTISSA_BITS, STATE_WORDS, ZIGGURAT, ZIGGURAT_INV_R, ZIGGURAT_LAYERS, ZIGGURAT_R
 from flexlaunch_env.simulator import EPS, EPS_DDOT, EPS_DOT, DiscreteLauncher, zoh
 
 SERVO_STATES = (EPS_DDOT, EPS_DOT, EPS)
@@ -252,30 +252,60 @@ def uniform(state: np.ndarray, row: int) -> float:
 
 
 @numba.njit(cache=True, inline="always")
-def standard_normal(state: np.ndarray, row: int, shared: FloatArray) -> float:
-    """A standard normal from env ``row``'s stream by the ziggurat (noise.py), its tables read
-    from ``shared``: the low 8 bits of a word pick the layer, the next the sign, 52 the
-    magnitude; inside the layer's rectangle (99 %) it is the normal, else a wedge or the tail."""
+def _ziggurat_word(word: np.uint64, shared: FloatArray) -> tuple[float, np.int64, np.int64, bool]:
+    """The ziggurat's fast path on one 64-bit word (noise.py): the low 8 bits pick the layer,
+    the next the sign, 52 the magnitude. Returns (x, layer, magnitude, accepted), accepted when
+    x lies inside the layer's rectangle (99 %). No branches, so a loop of it vectorises."""
+    layer = np.int64(word & np.uint64(0xFF))
+    negative = ((word >> np.uint64(8)) & np.uint64(1)) == np.uint64(1)
+    magnitude = np.int64((word >> np.uint64(9)) & MAGNITUDE_MASK)
+    x = magnitude * shared[ZIGGURAT_W + layer]
+    return (-x if negative else x), layer, magnitude, magnitude < shared[ZIGGURAT_K + layer]
+
+
+@numba.njit(cache=True)
+def _ziggurat_rest(state: np.ndarray, row: int, shared: FloatArray, layer: int, magnitude: int, x: float) -> float:
+    """``standard_normal`` after a word missed the fast path: the tail beyond r (Marsaglia
+    1964) or the wedge test, then fresh words until one is accepted. Kept out of line: the
+    rare path inlined would slow the common one several times over."""
     while True:
-        word = next_uint64(state, row)
-        layer = int(word & np.uint64(0xFF))
-        word = word >> np.uint64(8)
-        negative = (word & np.uint64(1)) == np.uint64(1)
-        magnitude = (word >> np.uint64(1)) & MAGNITUDE_MASK
-        x = float(magnitude) * shared[ZIGGURAT_W + layer]
-        x = -x if negative else x
-        if float(magnitude) < shared[ZIGGURAT_K + layer]:
-            return x
-        if layer == 0:  # the tail beyond r (Marsaglia 1964)
+        if layer == 0:
             while True:
                 xx = -ZIGGURAT_INV_R * math.log1p(-uniform(state, row))
                 yy = -math.log1p(-uniform(state, row))
                 if yy + yy > xx * xx:
-                    tail_negative = ((magnitude >> np.uint64(8)) & np.uint64(1)) == np.uint64(1)
-                    return -(ZIGGURAT_R + xx) if tail_negative else ZIGGURAT_R + xx
+                    return -(ZIGGURAT_R + xx) if (magnitude >> 8) & 1 == 1 else ZIGGURAT_R + xx
         f_below, f_layer = shared[ZIGGURAT_F + layer - 1], shared[ZIGGURAT_F + layer]
         if (f_below - f_layer) * uniform(state, row) + f_layer < math.exp(-0.5 * x * x):  # under the curve in the wedge
             return x
+        x, layer, magnitude, accepted = _ziggurat_word(next_uint64(state, row), shared)
+        if accepted:
+            return x
+
+
+@numba.njit(cache=True, inline="always")
+def standard_normal(state: np.ndarray, row: int, shared: FloatArray) -> float:
+    """A standard normal from env ``row``'s stream by the ziggurat (noise.py), its tables read
+    from ``shared``."""
+    x, layer, magnitude, accepted = _ziggurat_word(next_uint64(state, row), shared)
+    return x if accepted else _ziggurat_rest(state, row, shared, layer, magnitude, x)
+
+
+@numba.njit(cache=True, inline="always")
+def _draw_normals(words: np.ndarray, shared: FloatArray, work: FloatArray, width: int, out_row: int, pending: int) -> None:
+    """work[out_row, c] = ``standard_normal(words, c, shared)`` for every column, drawn as it
+    draws them: the fast path for all columns in one loop (it vectorises across envs), then
+    the rest column by column. Rows pending, pending + 1 hold a missed word's layer (-1 if
+    accepted) and magnitude."""
+    for c in range(width):
+        x, layer, magnitude, accepted = _ziggurat_word(next_uint64(words, c), shared)
+        work[out_row, c] = x
+        work[pending, c] = -1.0 if accepted else float(layer)
+        work[pending + 1, c] = float(magnitude)
+    for c in range(width):
+        if work[pending, c] >= 0.0:
+            layer, magnitude = int(work[pending, c]), int(work[pending + 1, c])
+            work[out_row, c] = _ziggurat_rest(words, c, shared, layer, magnitude, work[out_row, c])
 
 
 @numba.njit(cache=True, inline="always")
@@ -351,7 +381,7 @@ def max_chunks(n_envs: int, n_members: int) -> int:
 def scratch_rows(n_states: int, n_eta: int, n_stations: int, substeps: int) -> int:
     """Rows of a chunk's scratch block (see ``_advance_chunk``); one column per env."""
     n_v = n_states - 3
-    return n_v + 3 + 2 + 3 * substeps + n_v + 3 + 2 + 2 + n_eta + n_stations + 2 + n_v + 2 * substeps + 1
+    return n_v + 3 + 2 + 3 * substeps + n_v + 3 + 2 + 2 + n_eta + n_stations + 2 + n_v + 2 * substeps + 1 + 3 + 2
 
 
 @numba.njit(cache=True, inline="always")
@@ -474,16 +504,22 @@ def _advance_chunk(
     ints: np.ndarray,
     streams: np.ndarray,
     actions: FloatArray,
+    resetting: np.ndarray,
     order: np.ndarray,
     lo: int,
     hi: int,
     m: int,
     scratch: FloatArray,
+    words: np.ndarray,
     observation: np.ndarray,
     out: FloatArray,
+    rewards: FloatArray,
+    terminations: np.ndarray,
+    truncations: np.ndarray,
 ) -> None:
     """Advance the envs order[lo:hi] (all of dispersion member m) one control step, one env
-    per column of a scratch block."""
+    per column of a scratch block; the envs flagged in ``resetting`` are reset instead (their
+    columns are computed and dropped)."""
     width = hi - lo
     n_sub = int(shared[SUBSTEPS])
     n_states = floats.shape[1] - N_EXTRA_COLUMNS
@@ -492,7 +528,8 @@ def _advance_chunk(
     n_defl = int(shared[N_DEFLECTION_STATIONS])
     # Scratch rows: vehicle states | servo states | inputs u | servo history | new vehicle
     # states, new servo (together the new state, vehicle first) | measured | limit times |
-    # eta | stations | peaks | vehicle states after a limited step | servo prediction | flag.
+    # eta | stations | peaks | vehicle states after a limited step | servo prediction | flag |
+    # normals | their bookkeeping.
     vehicle = 0
     servo0 = vehicle + n_v
     inputs = servo0 + 3  # right after servo0: rows servo0 .. servo0 + 3 are (servo, eps_cmd)
@@ -507,8 +544,10 @@ def _advance_chunk(
     limited = peaks + 2
     prediction = limited + n_v
     flag = prediction + 2 * n_sub
-    flat = scratch[: (flag + 1) * width]
-    work = flat.reshape((flag + 1, width))
+    draws = flag + 1  # this step's standard normals: two for the turbulence, one for the sensors
+    pending = draws + 3  # two rows of _draw_normals' bookkeeping
+    flat = scratch[: (pending + 2) * width]
+    work = flat.reshape((pending + 2, width))
 
     # Gather states and inputs u = (eps_cmd, alpha_turb); zero the accumulators.
     g_col = n_states + GUST_COLUMN
@@ -573,13 +612,29 @@ def _advance_chunk(
     # Per env: turbulence, clock, reward, episode end, observation, outputs.
     scalars = layout[MEMBER_SCALARS, 0]
     qbar_pa, engine_inertia_kg_m2 = member_params[m, scalars], member_params[m, scalars + 1]
+    # The step's normals from copies of the chunk's streams (written back below, except for
+    # the resetting envs, whose resets draw from the streams as they were).
+    for c in range(width):
+        for k in range(STATE_WORDS):
+            words[c, k] = streams[order[lo + c], k]
+    _draw_normals(words, shared, work, width, draws, pending)
+    _draw_normals(words, shared, work, width, draws + 1, pending)
+    if shared[SENSOR_NOISE_RAD] > 0.0:
+        _draw_normals(words, shared, work, width, draws + 2, pending)
+    n_members = member_params.shape[0]
     for c in range(width):
         row = order[lo + c]
+        if resetting[row]:  # autoreset: the new episode's first observation, reward 0, no flags
+            _reset_row(shared, floats, ints, streams, n_members, row)
+            _write_reset_row(member_params, layout, shared, floats, ints, row, observation, out)
+            rewards[row], terminations[row], truncations[row] = 0.0, False, False
+            continue
         for k in range(n_states):  # scratch order (vehicle, then servo) back to state order
             floats[row, k] = work[new + (k if k < EPS_DDOT else (n_v + k - EPS_DDOT if k <= EPS else k - 3)), c]
-        gust_draw_0 = standard_normal(streams, row, shared)
-        gust_draw_1 = standard_normal(streams, row, shared)
-        sensor_draw = standard_normal(streams, row, shared) if shared[SENSOR_NOISE_RAD] > 0.0 else 0.0
+        for k in range(STATE_WORDS):
+            streams[row, k] = words[c, k]
+        gust_draw_0, gust_draw_1 = work[draws, c], work[draws + 1, c]
+        sensor_draw = work[draws + 2, c] if shared[SENSOR_NOISE_RAD] > 0.0 else 0.0
         gust_0, gust_1 = floats[row, g_col], floats[row, g_col + 1]
         t, q = GUST_TRANSITION_T, GUST_NOISE_T  # Dryden: one exact step driven by the env's stream
         floats[row, g_col] = gust_0 * shared[t] + gust_1 * shared[t + 2] + gust_draw_0 * shared[q] + gust_draw_1 * shared[q + 2]
@@ -669,6 +724,7 @@ def _advance_chunk(
         out[row, 23] = 1.0 if terminated else 0.0  # terminated
         out[row, 24] = 1.0 if truncated else 0.0  # truncated
         out[row, 25] = 1.0 if broke_up else 0.0  # broke_up
+        rewards[row], terminations[row], truncations[row] = reward, terminated, truncated
 
 
 @numba.njit(cache=True)
@@ -682,15 +738,21 @@ def _step_serial(
     order: np.ndarray,
     chunks: np.ndarray,
     scratch: FloatArray,
+    words: np.ndarray,
     actions: FloatArray,
+    resetting: np.ndarray,
     observation: np.ndarray,
     out: FloatArray,
+    rewards: FloatArray,
+    terminations: np.ndarray,
+    truncations: np.ndarray,
 ) -> None:
     n_chunks = _plan_chunks(ints[:, MEMBER], member_params.shape[0], order, chunks)
     for index in range(n_chunks):
         m, lo, hi = chunks[index, 0], chunks[index, 1], chunks[index, 2]
         _advance_chunk(
-            member_params, layout, shared, floats, ints, streams, actions, order, lo, hi, m, scratch[0], observation, out
+            member_params, layout, shared, floats, ints, streams, actions, resetting, order, lo, hi, m, scratch[0],
+            words[0], observation, out, rewards, terminations, truncations,
         )  # fmt: skip
 
 
@@ -705,16 +767,22 @@ def _step_parallel(
     order: np.ndarray,
     chunks: np.ndarray,
     scratch: FloatArray,
+    words: np.ndarray,
     actions: FloatArray,
+    resetting: np.ndarray,
     observation: np.ndarray,
     out: FloatArray,
+    rewards: FloatArray,
+    terminations: np.ndarray,
+    truncations: np.ndarray,
 ) -> None:
     n_chunks = _plan_chunks(ints[:, MEMBER], member_params.shape[0], order, chunks)
     for index in numba.prange(n_chunks):
         m, lo, hi = chunks[index, 0], chunks[index, 1], chunks[index, 2]
-        work = scratch[numba.get_thread_id()]
+        thread = numba.get_thread_id()
         _advance_chunk(
-            member_params, layout, shared, floats, ints, streams, actions, order, lo, hi, m, work, observation, out
+            member_params, layout, shared, floats, ints, streams, actions, resetting, order, lo, hi, m, scratch[thread],
+            words[thread], observation, out, rewards, terminations, truncations,
         )  # fmt: skip
 
 
@@ -732,6 +800,7 @@ class Workspace(NamedTuple):
     order: np.ndarray  # (n_env,) int64 envs by member
     chunks: np.ndarray  # (max_chunks, 3) int64
     scratch: FloatArray  # (max threads, ROWS_PER_CHUNK * scratch_rows)
+    words: np.ndarray  # (max threads, ROWS_PER_CHUNK, 4) uint64: copies of a chunk's random streams
 
     @classmethod
     def for_batch(cls, n_envs: int, n_members: int, n_states: int, n_eta: int, n_stations: int, substeps: int) -> Workspace:
@@ -741,15 +810,19 @@ class Workspace(NamedTuple):
             np.zeros(n_envs, dtype=np.int64),
             np.zeros((max_chunks(n_envs, n_members), 3), dtype=np.int64),
             np.zeros((threads, ROWS_PER_CHUNK * scratch_rows(n_states, n_eta, n_stations, substeps))),
+            np.zeros((threads, ROWS_PER_CHUNK, STATE_WORDS), dtype=np.uint64),
         )
 
 
-def bind_step(data: KernelData, state: BatchState, work: Workspace) -> Callable[[FloatArray, np.ndarray, FloatArray], None]:
-    """The step of one batch as ``step(actions, observation, out)``, its fixed arrays bound
-    once (each call then passes three arrays to the compiled function).
+def bind_step(data: KernelData, state: BatchState, work: Workspace) -> Callable[..., None]:
+    """The step of one batch as ``step(actions, resetting, observation, out, rewards,
+    terminations, truncations)``, its fixed arrays bound once (each call then passes seven
+    arrays to the compiled function).
 
-    ``actions`` (n_env,) float64 normalised swivel commands; ``observation`` (n_env, n_obs)
-    float32 and ``out`` (n_env, N_OUTPUTS) (OUTPUT_NAMES) are written.
+    Read: ``actions`` (n_env,) float64 normalised swivel commands; ``resetting`` (n_env,) bool,
+    the envs to reset instead of step (the vector env's autoreset). Written: ``observation``
+    (n_env, n_obs) float32, ``out`` (n_env, N_OUTPUTS) (OUTPUT_NAMES), and the reward and
+    episode-end flags again as contiguous (n_env,) float64 and bool arrays.
     """
     n_envs = state.floats.shape[0]
     threads = work.scratch.shape[0]
@@ -761,29 +834,76 @@ def bind_step(data: KernelData, state: BatchState, work: Workspace) -> Callable[
     return functools.partial(kernel, *data, *state, *work)
 
 
+@numba.njit(cache=True, inline="always")
+def _reset_row(shared: FloatArray, floats: FloatArray, ints: np.ndarray, streams: np.ndarray, n_members: int, row: int) -> None:
+    """Reset env ``row`` from its stream, in the order of ``LauncherCore.reset_rows``'s numpy
+    version: dispersion member, step amplitude and onset, stationary Dryden state."""
+    n_states = floats.shape[1] - N_EXTRA_COLUMNS
+    ints[row, MEMBER] = int(uniform(streams, row) * n_members) if n_members > 1 else 0
+    ints[row, STEP_COUNT] = 0
+    for k in range(floats.shape[1]):
+        floats[row, k] = 0.0
+    if shared[RANDOM_STEP] > 0.0:
+        amplitude_deg = shared[RANDOM_STEP_MAX_DEG] * (2.0 * uniform(streams, row) - 1.0)
+        floats[row, n_states + AMPLITUDE_COLUMN] = amplitude_deg * (math.pi / 180.0)
+        floats[row, n_states + ONSET_COLUMN] = shared[RANDOM_ONSET_MAX_S] * uniform(streams, row)
+    else:
+        floats[row, n_states + AMPLITUDE_COLUMN] = shared[PITCH_COMMAND_RAD]
+    z0 = standard_normal(streams, row, shared)
+    z1 = standard_normal(streams, row, shared)
+    f = GUST_STATIONARY
+    floats[row, n_states + GUST_COLUMN] = z0 * shared[f] + z1 * shared[f + 1]
+    floats[row, n_states + GUST_COLUMN + 1] = z0 * shared[f + 2] + z1 * shared[f + 3]
+
+
+@numba.njit(cache=True, inline="always")
+def _write_reset_row(
+    member_params: FloatArray,
+    layout: np.ndarray,
+    shared: FloatArray,
+    floats: FloatArray,
+    ints: np.ndarray,
+    row: int,
+    observation: np.ndarray,
+    out: FloatArray,
+) -> None:
+    """Observation and output row of just-reset env ``row``, as ``initial_observation`` and
+    ``initial_signals`` give them: zero states, bias-only measurements, reward 0, no flags."""
+    n_states = floats.shape[1] - N_EXTRA_COLUMNS
+    g_col = n_states + GUST_COLUMN
+    command = _command_rad(shared, floats, row, n_states, 0.0)
+    bias = shared[SENSOR_BIAS_RAD]
+    gust_m_s = floats[row, g_col] * shared[GUST_OUTPUT] + floats[row, g_col + 1] * shared[GUST_OUTPUT + 1]
+    alpha_turb = gust_m_s / shared[VELOCITY_M_S]
+    for i in range(out.shape[1]):
+        out[row, i] = 0.0
+    out[row, THETA_CMD] = command
+    out[row, THETA_MEAS] = bias
+    out[row, Q_MEAS] = bias
+    out[row, ALPHA_TURB] = alpha_turb
+    out[row, GUST_M_S] = gust_m_s
+    out[row, QBAR_ALPHA] = member_params[ints[row, MEMBER], layout[MEMBER_SCALARS, 0]] * alpha_turb
+    if shared[FULL_OBSERVATION] > 0.0:
+        for k in range(n_states):
+            observation[row, k] = 0.0
+        observation[row, n_states] = floats[row, g_col]
+        observation[row, n_states + 1] = floats[row, g_col + 1]
+        observation[row, n_states + 2] = command
+        observation[row, n_states + 3] = 0.0
+    else:
+        observation[row, 0] = command - bias
+        observation[row, 1] = bias
+        observation[row, 2] = command
+        observation[row, 3] = 0.0
+
+
 @numba.njit(cache=True)
 def reset_envs(
     shared: FloatArray, floats: FloatArray, ints: np.ndarray, streams: np.ndarray, n_members: int, rows: np.ndarray
 ) -> None:
-    """Reset the envs ``rows`` from their streams, in the order of ``LauncherCore.reset_rows``'s
-    numpy version: dispersion member, step amplitude and onset, stationary Dryden state."""
-    n_states = floats.shape[1] - N_EXTRA_COLUMNS
+    """Reset the envs ``rows`` from their streams (``_reset_row``)."""
     for row in rows:
-        ints[row, MEMBER] = int(uniform(streams, row) * n_members) if n_members > 1 else 0
-        ints[row, STEP_COUNT] = 0
-        for k in range(floats.shape[1]):
-            floats[row, k] = 0.0
-        if shared[RANDOM_STEP] > 0.0:
-            amplitude_deg = shared[RANDOM_STEP_MAX_DEG] * (2.0 * uniform(streams, row) - 1.0)
-            floats[row, n_states + AMPLITUDE_COLUMN] = amplitude_deg * (math.pi / 180.0)
-            floats[row, n_states + ONSET_COLUMN] = shared[RANDOM_ONSET_MAX_S] * uniform(streams, row)
-        else:
-            floats[row, n_states + AMPLITUDE_COLUMN] = shared[PITCH_COMMAND_RAD]
-        z0 = standard_normal(streams, row, shared)
-        z1 = standard_normal(streams, row, shared)
-        f = GUST_STATIONARY
-        floats[row, n_states + GUST_COLUMN] = z0 * shared[f] + z1 * shared[f + 1]
-        floats[row, n_states + GUST_COLUMN + 1] = z0 * shared[f + 2] + z1 * shared[f + 3]
+        _reset_row(shared, floats, ints, streams, n_members, row)
 
 
 @numba.njit(cache=True)
@@ -797,33 +917,6 @@ def write_reset_outputs(
     observation: np.ndarray,
     out: FloatArray,
 ) -> None:
-    """Observations and output rows of just-reset envs, as ``initial_observation`` and
-    ``initial_signals`` give them: zero states, bias-only measurements, reward 0, no flags."""
-    n_states = floats.shape[1] - N_EXTRA_COLUMNS
-    g_col = n_states + GUST_COLUMN
-    scalars = layout[MEMBER_SCALARS, 0]
+    """Observations and output rows of the just-reset envs ``rows`` (``_write_reset_row``)."""
     for row in rows:
-        command = _command_rad(shared, floats, row, n_states, 0.0)
-        bias = shared[SENSOR_BIAS_RAD]
-        gust_m_s = floats[row, g_col] * shared[GUST_OUTPUT] + floats[row, g_col + 1] * shared[GUST_OUTPUT + 1]
-        alpha_turb = gust_m_s / shared[VELOCITY_M_S]
-        for i in range(out.shape[1]):
-            out[row, i] = 0.0
-        out[row, THETA_CMD] = command
-        out[row, THETA_MEAS] = bias
-        out[row, Q_MEAS] = bias
-        out[row, ALPHA_TURB] = alpha_turb
-        out[row, GUST_M_S] = gust_m_s
-        out[row, QBAR_ALPHA] = member_params[ints[row, MEMBER], scalars] * alpha_turb
-        if shared[FULL_OBSERVATION] > 0.0:
-            for k in range(n_states):
-                observation[row, k] = 0.0
-            observation[row, n_states] = floats[row, g_col]
-            observation[row, n_states + 1] = floats[row, g_col + 1]
-            observation[row, n_states + 2] = command
-            observation[row, n_states + 3] = 0.0
-        else:
-            observation[row, 0] = command - bias
-            observation[row, 1] = bias
-            observation[row, 2] = command
-            observation[row, 3] = 0.0
+        _write_reset_row(member_params, layout, shared, floats, ints, row, observation, out)
