@@ -252,15 +252,15 @@ def uniform(state: np.ndarray, row: int) -> float:
 
 
 @numba.njit(cache=True, inline="always")
-def _ziggurat_word(word: np.uint64, shared: FloatArray) -> tuple[float, np.int64, np.int64, bool]:
+def _ziggurat_word(word: np.uint64, shared: FloatArray) -> tuple[float, int, int, bool]:
     """The ziggurat's fast path on one 64-bit word (noise.py): the low 8 bits pick the layer,
     the next the sign, 52 the magnitude. Returns (x, layer, magnitude, accepted), accepted when
     x lies inside the layer's rectangle (99 %). No branches, so a loop of it vectorises."""
-    layer = np.int64(word & np.uint64(0xFF))
+    layer = np.int64(word & np.uint64(0xFF))  # signed: numba would unify an unsigned with int64 to float
     negative = ((word >> np.uint64(8)) & np.uint64(1)) == np.uint64(1)
     magnitude = np.int64((word >> np.uint64(9)) & MAGNITUDE_MASK)
     x = magnitude * shared[ZIGGURAT_W + layer]
-    return (-x if negative else x), layer, magnitude, magnitude < shared[ZIGGURAT_K + layer]
+    return (-x if negative else x), layer, magnitude, magnitude < shared[ZIGGURAT_K + layer]  # type: ignore[return-value]
 
 
 @numba.njit(cache=True)
