@@ -144,7 +144,7 @@ N_EXTRA_COLUMNS = 7
 # ints (n_env, 2)
 STEP_COUNT, MEMBER = 0, 1
 
-ROWS_PER_CHUNK = 32  # envs per parallel work item (scratch arrays are per chunk)
+ROWS_PER_CHUNK = 64  # envs per parallel work item (scratch arrays are per chunk)
 PARALLEL_FROM_ENVS = 256  # smaller batches run on one thread
 MAX_THREADS: int = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]  # set_num_threads cannot exceed it
 
