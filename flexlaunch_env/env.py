@@ -99,7 +99,8 @@ class FlexLaunchEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Version History
 
-    - v0: initial release.
+    - v0: initial release. Within v0 the noise streams changed twice (per-env xoshiro256++
+      streams, then ziggurat normals): the same seed gives another turbulence realisation.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 100}  # noqa: RUF012 - Gymnasium declares it per instance

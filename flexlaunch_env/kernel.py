@@ -22,7 +22,10 @@ Envs run in chunks of ROWS_PER_CHUNK of one dispersion member, one env per colum
 scratch block, so the products vectorise across envs; each sums its terms in one fixed
 order (no re-association), so results do not depend on batch size or thread count. The
 file also holds the compiled twins of noise.py's random streams and the compiled resets.
-The compiled code checks no index: ``LauncherCore`` validates shapes and rows first.
+A chunk draws its envs' normals in one pass per draw (the ziggurat's fast path vectorises
+across envs; the rare rest runs per env, out of line), and resets the envs the vector env
+flags for autoreset instead of stepping them. The compiled code checks no index:
+``LauncherCore`` validates shapes and rows first.
 """
 
 from __future__ import annotations

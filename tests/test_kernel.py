@@ -90,11 +90,16 @@ def test_results_do_not_depend_on_the_thread_count():
 
 
 def test_bad_batch_inputs_raise_before_the_compiled_code():
-    """The compiled code checks no index: wrong action lengths and rows off the batch raise."""
+    """The compiled code checks no index: wrong action lengths, a reset mask of the wrong
+    length or type, and rows off the batch raise."""
     core = LauncherCore(make_config(), 4)
     core.reset_rows(np.arange(4), [0, 1, 2, 3])
     with pytest.raises(ValueError, match=r"actions have shape \(1,\); expected \(4,\)"):
         core.step(np.array([0.5]))
+    with pytest.raises(ValueError, match=r"resetting must be a bool array of shape \(4,\)"):
+        core.step(np.zeros(4), np.zeros(3, dtype=bool))
+    with pytest.raises(ValueError, match=r"resetting must be a bool array"):
+        core.step(np.zeros(4), np.zeros(4, dtype=np.int64))
     with pytest.raises(ValueError, match=r"rows must be indices in \[0, 4\)"):
         core.reset_rows(np.array([4]))
     with pytest.raises(ValueError, match=r"rows must be indices"):
