@@ -229,7 +229,7 @@ class FlexLaunchVectorEnv(VectorEnv):
         observation, reward, terminated, truncated = result.observation, result.reward, result.terminated, result.truncated
         info: dict[str, Any] = result.signal_dict()
         if terminated.any():  # the reset rows carry no flag, hence no label
-            codes = terminated.view(np.int8) + (result.outputs[:, BROKE_UP] > 0.0).view(np.int8)  # 0, 1 diverged, 2 break-up
+            codes = terminated.view(np.int8) + result.broke_up.view(np.int8)  # 0, 1 diverged, 2 break-up
             info["termination"] = TERMINATION_LABELS.take(codes)
         self._autoreset = terminated | truncated
         return observation, reward, terminated, truncated, info

@@ -39,7 +39,7 @@ import numba
 import numpy as np
 
 from flexlaunch_env.beam import FloatArray
-from flexlaunch_env.noise import INV_2_53, MANTISSA_BITS, STATE_WORDS, ZIGGURAT, ZIGGURAT_INV_R, ZIGGURAT_LAYERS, ZIGGURAT_R
+from flexlaunch_env.noise import INV_2_53, MAGNITUDE_MASK, STATE_WORDS, ZIGGURAT, ZIGGURAT_INV_R, ZIGGURAT_LAYERS, ZIGGURAT_R
 from flexlaunch_env.simulator import EPS, EPS_DDOT, EPS_DOT, DiscreteLauncher, zoh
 
 SERVO_STATES = (EPS_DDOT, EPS_DOT, EPS)
@@ -119,7 +119,6 @@ ZIGGURAT_K = GUST_STATIONARY + 4  # (256,) noise.ZIGGURAT's rows k, w, f
 ZIGGURAT_W = ZIGGURAT_K + ZIGGURAT_LAYERS
 ZIGGURAT_F = ZIGGURAT_W + ZIGGURAT_LAYERS
 SCHEDULE = ZIGGURAT_F + ZIGGURAT_LAYERS  # (k, 2) rows (t_s, theta_cmd_rad) to the end
-MAGNITUDE_MASK = np.uint64((1 << MANTISSA_BITS) - 1)
 
 # member_params (n_members, n_params): one model's matrices, at offsets given by the layout
 # (n_fields, 3) = (offset, rows, cols) per field. Matrices are transposed for axpy loops.

@@ -31,6 +31,7 @@ ZIGGURAT_LAYERS = 256
 ZIGGURAT_R = 3.6541528853610088
 ZIGGURAT_INV_R = 1.0 / ZIGGURAT_R
 MANTISSA_BITS = 52
+MAGNITUDE_MASK = np.uint64((1 << MANTISSA_BITS) - 1)  # the 52 magnitude bits of a ziggurat word
 
 
 def _ziggurat_tables() -> np.ndarray:
@@ -105,10 +106,11 @@ def standard_normals(state: np.ndarray) -> FloatArray:
         layer = (word & np.uint64(0xFF)).astype(np.intp)
         word >>= np.uint64(8)
         negative = (word & np.uint64(1)) == 1
-        magnitude = (word >> np.uint64(1)) & np.uint64((1 << MANTISSA_BITS) - 1)
-        x = magnitude.astype(np.float64) * w[layer]
+        magnitude = (word >> np.uint64(1)) & MAGNITUDE_MASK
+        magnitude_f = magnitude.astype(np.float64)  # exact: below 2^52
+        x = magnitude_f * w[layer]
         x = np.where(negative, -x, x)
-        accepted = magnitude.astype(np.float64) < k[layer]
+        accepted = magnitude_f < k[layer]
         wedge, tail = ~accepted & (layer > 0), ~accepted & (layer == 0)
         if wedge.any():  # under the curve between the layer's corners?
             u = _draw(uniforms, streams, wedge)
