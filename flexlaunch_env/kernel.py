@@ -147,6 +147,7 @@ N_EXTRA_COLUMNS = 7
 STEP_COUNT, MEMBER = 0, 1
 
 ROWS_PER_CHUNK = 64  # envs per parallel work item (scratch arrays are per chunk)
+CACHE_LINE_BYTES = 64
 PARALLEL_FROM_ENVS = 256  # smaller batches run on one thread
 MAX_THREADS: int = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]  # set_num_threads cannot exceed it
 
@@ -811,9 +812,20 @@ class Workspace(NamedTuple):
         return cls(
             np.zeros(n_envs, dtype=np.int64),
             np.zeros((max_chunks(n_envs, n_members), 3), dtype=np.int64),
-            np.zeros((threads, ROWS_PER_CHUNK * scratch_rows(n_states, n_eta, n_stations, substeps))),
-            np.zeros((threads, ROWS_PER_CHUNK, STATE_WORDS), dtype=np.uint64),
+            cache_aligned_zeros((threads, ROWS_PER_CHUNK * scratch_rows(n_states, n_eta, n_stations, substeps))),
+            cache_aligned_zeros((threads, ROWS_PER_CHUNK, STATE_WORDS), dtype=np.uint64),
         )
+
+
+def cache_aligned_zeros(shape: tuple[int, ...], dtype: type = np.float64) -> np.ndarray:
+    """Zeros whose first element starts a cache line (CACHE_LINE_BYTES). The scratch rows are
+    then line-aligned too (ROWS_PER_CHUNK doubles is whole lines), so no vector load of a
+    product straddles two lines: a scratch block 16 bytes off a line measured 14 % slower."""
+    itemsize = np.dtype(dtype).itemsize
+    size = math.prod(shape)
+    buffer = np.zeros(size + CACHE_LINE_BYTES // itemsize, dtype=dtype)
+    start = (-buffer.ctypes.data % CACHE_LINE_BYTES) // itemsize
+    return buffer[start : start + size].reshape(shape)
 
 
 def bind_step(data: KernelData, state: BatchState, work: Workspace) -> Callable[..., None]:

@@ -194,3 +194,15 @@ def test_pickled_env_keeps_its_state_views():
     for _ in range(20):
         action = np.array([0.5], dtype=np.float32)
         np.testing.assert_array_equal(env.step(action)[0], clone.step(action)[0])
+
+
+@pytest.mark.parametrize("n_envs", [1, 300])
+def test_scratch_starts_on_a_cache_line(n_envs):
+    """The scratch rows start cache lines (also after unpickling), so the products' vector
+    loads never straddle two lines; 16 bytes off measured 14 % slower (kernel.cache_aligned_zeros)."""
+    core = LauncherCore(make_config(), n_envs)
+    for workspace in (core.workspace, pickle.loads(pickle.dumps(core)).workspace):
+        for scratch in (workspace.scratch, workspace.words):
+            assert scratch.ctypes.data % kernel.CACHE_LINE_BYTES == 0 and scratch.flags.c_contiguous
+            assert scratch[0].size * scratch.itemsize % kernel.CACHE_LINE_BYTES == 0  # every thread's block too
+    assert (kernel.ROWS_PER_CHUNK * 8) % kernel.CACHE_LINE_BYTES == 0  # and every row of a full chunk
