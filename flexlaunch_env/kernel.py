@@ -823,7 +823,7 @@ def cache_aligned_zeros(shape: tuple[int, ...], dtype: type = np.float64) -> np.
     product straddles two lines: a scratch block 16 bytes off a line measured 14 % slower."""
     itemsize = np.dtype(dtype).itemsize
     size = math.prod(shape)
-    buffer = np.zeros(size + CACHE_LINE_BYTES // itemsize, dtype=dtype)
+    buffer: np.ndarray = np.zeros(size + CACHE_LINE_BYTES // itemsize, dtype=dtype)
     start = (-buffer.ctypes.data % CACHE_LINE_BYTES) // itemsize
     return buffer[start : start + size].reshape(shape)
 
