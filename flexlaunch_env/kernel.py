@@ -125,11 +125,8 @@ SCHEDULE = ZIGGURAT_F + ZIGGURAT_LAYERS  # (k, 2) rows (t_s, theta_cmd_rad) to t
 (
     SERVO_SUB_PHI_T,  # (3, 3) F^T
     SERVO_SUB_GAMMA,  # (1, 3) g
-    SERVO_PHI_T,  # (3, 3) full-step servo transition, transposed
-    SERVO_GAMMA,  # (1, 3) full-step servo input (eps_cmd)
-    VEHICLE_PHI_T,  # (n_v, n_v) full step
-    VEHICLE_SERVO_T,  # (3, n_v) full step
-    VEHICLE_GAMMA_T,  # (2, n_v) full step
+    SERVO_STEP_T,  # (4, 3) full-step servo transition and input (eps_cmd), transposed
+    VEHICLE_STEP_T,  # (n_v + 5, n_v) full step from (vehicle, servo, u), transposed
     LIMITED_PHI_T,  # (n_v, n_v) (P^N)^T
     LIMITED_SERVO_T,  # (3 N, n_v) row 3 j + c: column c of P^(N-1-j) Q
     LIMITED_GAMMA_T,  # (2, n_v) (sum_j P^(N-1-j) R)^T
@@ -138,7 +135,7 @@ SCHEDULE = ZIGGURAT_F + ZIGGURAT_LAYERS  # (k, 2) rows (t_s, theta_cmd_rad) to t
     MEMBER_SCALARS,  # (1, 2) qbar (Pa), engine swivel inertia I_e (kg m^2)
     SERVO_PREDICTION,  # (4, 2 N) (servo states, eps_cmd) -> (eps_dot, eps) at each sub-step end
     N_FIELDS,
-) = range(15)
+) = range(12)
 
 # floats (n_env, n_states + 7): x, then these columns after the states.
 GUST_COLUMN, PREVIOUS_ACTION_COLUMN, LIMIT_TIME_COLUMN, ONSET_COLUMN, AMPLITUDE_COLUMN = 0, 2, 3, 5, 6
@@ -172,11 +169,9 @@ def member_fields(simulator: DiscreteLauncher, loads_matrix: FloatArray, engine_
     fields = {
         SERVO_SUB_PHI_T: servo_sub_phi.T,
         SERVO_SUB_GAMMA: servo_sub_gamma.T,
-        SERVO_PHI_T: servo_phi.T,
-        SERVO_GAMMA: servo_gamma.T,
-        VEHICLE_PHI_T: phi[np.ix_(vehicle, vehicle)].T,
-        VEHICLE_SERVO_T: phi[np.ix_(vehicle, servo)].T,
-        VEHICLE_GAMMA_T: gamma[vehicle].T,
+        # Inputs in scratch order (vehicle, servo, u: consecutive rows), so one product each.
+        SERVO_STEP_T: np.vstack([servo_phi.T, servo_gamma.T]),
+        VEHICLE_STEP_T: np.vstack([phi[np.ix_(vehicle, vehicle)].T, phi[np.ix_(vehicle, servo)].T, gamma[vehicle].T]),
         LIMITED_PHI_T: powers[substeps].T,
         LIMITED_SERVO_T: limited_servo.T,
         LIMITED_GAMMA_T: limited_gamma.T,
@@ -570,11 +565,8 @@ def _advance_chunk(
 
     # The full-step ZOH (exact while the servo stays inside its limits), and the servo's own
     # (eps_dot, eps) at every sub-step end to tell whether it does.
-    _accumulate(member_params, m, layout, VEHICLE_PHI_T, work, flat, vehicle, new, True)
-    _accumulate(member_params, m, layout, VEHICLE_SERVO_T, work, flat, servo0, new)
-    _accumulate(member_params, m, layout, VEHICLE_GAMMA_T, work, flat, inputs, new)
-    _accumulate(member_params, m, layout, SERVO_PHI_T, work, flat, servo0, servo, True)
-    _accumulate(member_params, m, layout, SERVO_GAMMA, work, flat, inputs, servo)
+    _accumulate(member_params, m, layout, VEHICLE_STEP_T, work, flat, vehicle, new, True)  # rows vehicle .. inputs + 1
+    _accumulate(member_params, m, layout, SERVO_STEP_T, work, flat, servo0, servo, True)  # rows servo0 .. inputs
     _accumulate(member_params, m, layout, SERVO_PREDICTION, work, flat, servo0, prediction, True)
     max_deflection_rad, max_rate_rad_s = shared[MAX_DEFLECTION_RAD], shared[MAX_RATE_RAD_S]
     # flag: the largest |eps_dot| / limit or |eps| / limit, now or at a sub-step end, then 0/1
