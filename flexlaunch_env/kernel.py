@@ -624,8 +624,12 @@ def _advance_chunk(
             _write_reset_row(member_params, layout, shared, floats, ints, row, observation, out)
             rewards[row], terminations[row], truncations[row] = 0.0, False, False
             continue
-        for k in range(n_states):  # scratch order (vehicle, then servo) back to state order
-            floats[row, k] = work[new + (k if k < EPS_DDOT else (n_v + k - EPS_DDOT if k <= EPS else k - 3)), c]
+        for k in range(EPS_DDOT):  # scratch order (vehicle, then servo) back to state order
+            floats[row, k] = work[new + k, c]
+        for k in range(3):
+            floats[row, EPS_DDOT + k] = work[servo + k, c]
+        for k in range(EPS + 1, n_states):
+            floats[row, k] = work[new + k - 3, c]
         for k in range(STATE_WORDS):
             streams[row, k] = words[c, k]
         gust_draw_0, gust_draw_1 = work[draws, c], work[draws + 1, c]
@@ -662,9 +666,10 @@ def _advance_chunk(
             + shared[W_ACTUATOR] * (engine_moment_n_m / shared[ACTUATOR_MOMENT_REFERENCE_N_M]) ** 2
         )
         reward = math.exp(-cost)
-        finite = True
+        nan_if_not_finite = 0.0
         for k in range(n_states):
-            finite = finite and math.isfinite(floats[row, k])
+            nan_if_not_finite += floats[row, k] * 0.0  # inf * 0 and NaN * 0 are NaN
+        finite = nan_if_not_finite == 0.0
         diverged = (not finite) or abs(error) > shared[DIVERGENCE_RAD]
         broke_up = finite and load_fraction > 1.0
         terminated = diverged or broke_up

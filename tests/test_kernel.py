@@ -206,3 +206,21 @@ def test_scratch_starts_on_a_cache_line(n_envs):
             assert scratch.ctypes.data % kernel.CACHE_LINE_BYTES == 0 and scratch.flags.c_contiguous
             assert scratch[0].size * scratch.itemsize % kernel.CACHE_LINE_BYTES == 0  # every thread's block too
     assert (kernel.ROWS_PER_CHUNK * 8) % kernel.CACHE_LINE_BYTES == 0  # and every row of a full chunk
+
+
+def test_non_finite_states_end_the_episode_as_divergence_in_both_backends():
+    """A state gone to inf or NaN ends the episode as diverged (not broken up), with reward
+    -termination_penalty, in the compiled step exactly as in the numpy reference."""
+    results = []
+    for backend in ("compiled", "numpy"):
+        core = LauncherCore(make_config(backend=backend), 4)
+        core.reset_rows(np.arange(4), [0, 1, 2, 3])
+        core.x[0, 7], core.x[1, 8], core.x[2, 1] = np.inf, np.nan, -np.inf  # env 3 stays finite
+        with np.errstate(invalid="ignore"):  # numpy's products warn on inf * 0; the kernel's do not
+            results.append(core.step(np.zeros(4)))
+    for result in results:
+        np.testing.assert_array_equal(result.terminated, [True, True, True, False])
+        np.testing.assert_array_equal(result.broke_up, [False, False, False, False])
+        penalty = make_config().reward.termination_penalty
+        np.testing.assert_array_equal(result.reward[:3], -penalty)
+    np.testing.assert_allclose(results[0].reward[3], results[1].reward[3], rtol=1e-12)
