@@ -19,10 +19,9 @@ def _parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--vehicle", type=Path, default=None, help="vehicle TOML file (default: shipped PacAstro t = 63 s)")
     speed = commands.add_parser("speed", help="steps/s of FlexLaunch-v0 and its vector env against Pendulum-v1 and CartPole-v1")
     speed.add_argument("--json", type=Path, default=None, help="write the measurements to this JSON file")
-    speed.add_argument("--steps", type=int, default=5000, help="single-env steps per measurement (default 5000)")
-    speed.add_argument(
-        "--vector-steps", type=int, default=1100, help="vector-env steps per measurement (default 1100: past one episode)"
-    )
+    speed.add_argument("--steps", type=int, default=2000, help="single-env steps per round (default 2000)")
+    speed.add_argument("--vector-steps", type=int, default=300, help="vector-env steps per round (default 300)")
+    speed.add_argument("--rounds", type=int, default=10, help="interleaved timing rounds; each case's best counts (default 10)")
     bench = commands.add_parser("benchmark", help="PD, filtered PD and the shipped RL policy on the scenario matrix")
     bench.add_argument(
         "--out", type=Path, default=Path("results/benchmark"), help="output directory (default: results/benchmark)"
@@ -84,7 +83,7 @@ def _train(args: argparse.Namespace) -> int:
 def _speed(args: argparse.Namespace) -> int:
     from flexlaunch_env.speed import format_speed, run_speed, write_speed_json
 
-    results = run_speed(steps=args.steps, vector_steps=args.vector_steps)
+    results = run_speed(steps=args.steps, vector_steps=args.vector_steps, rounds=args.rounds)
     print(format_speed(results))
     if args.json is not None:
         write_speed_json(results, args.json)

@@ -2,15 +2,18 @@
 
 Timings on a shared machine are noisy, so the claims are ratios to Pendulum-v1 measured in
 the same run: single env >= 1.0x Pendulum-v1, vector env at 4096 envs >= 100x, and the
-4096-env vector env's peak traced memory under 200 MB.
+4096-env vector env's peak traced memory under 200 MB. The cases are timed in interleaved
+rounds (each round times every case once, back to back). A case's speed is its best round,
+since the machine's noise only ever slows a run; the spread of the per-round ratios shows
+how far a verdict depends on the moment.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import time
 import tracemalloc
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -21,26 +24,54 @@ import flexlaunch_env  # noqa: F401 - registers FlexLaunch-v0
 from flexlaunch_env.env import FlexLaunchVectorEnv
 
 VECTOR_SIZES = (1, 64, 1024, 4096)
-REPEATS = 3  # timed runs per measurement; the best counts (the machine's noise only slows)
+ROUNDS = 10  # interleaved timing rounds; each case's best counts (the machine's noise only slows)
+REPEATS = 3  # timed runs of the standalone measurements (best of)
 TARGETS = {"single_vs_pendulum": 1.0, "vector4096_vs_pendulum": 100.0, "vector4096_peak_mb": 200.0}
 
 
-def timed_steps_per_s(env: gym.Env, steps: int, seed: int = 0, repeats: int = REPEATS) -> float:
-    """Steps/s of ``env.step`` with random actions drawn beforehand, resetting on episode end;
-    the best of ``repeats`` timed runs after an untimed warm-up (compiled code loads on first use)."""
+def single_env_stepper(env: gym.Env, steps: int, seed: int = 0) -> Callable[[], float]:
+    """A function timing ``steps`` steps of ``env`` (random actions drawn beforehand, reset on
+    episode end) and returning the seconds; the env continues from call to call."""
     env.action_space.seed(seed)
     actions = [env.action_space.sample() for _ in range(steps)]
     env.reset(seed=seed)
-    best_s = math.inf
-    for repeat in range(repeats + 1):
+
+    def run() -> float:
         start = time.perf_counter()
         for action in actions:
             _, _, terminated, truncated, _ = env.step(action)
             if terminated or truncated:
                 env.reset()
-        if repeat > 0:
-            best_s = min(best_s, time.perf_counter() - start)
-    return steps / best_s
+        return time.perf_counter() - start
+
+    return run
+
+
+def vector_env_stepper(num_envs: int, steps: int, seed: int = 0) -> Callable[[], float]:
+    """A function timing ``steps`` steps of a native vector env (autoresets included)."""
+    env = FlexLaunchVectorEnv(num_envs=num_envs)
+    actions = np.random.default_rng(seed).uniform(-1, 1, size=(steps, num_envs, 1)).astype(np.float32)
+    env.reset(seed=seed)
+
+    def run() -> float:
+        start = time.perf_counter()
+        for action in actions:
+            env.step(action)
+        return time.perf_counter() - start
+
+    return run
+
+
+def best_rate(run: Callable[[], float], units: int, repeats: int = REPEATS) -> float:
+    """Units per second of the best of ``repeats`` timed calls, after an untimed warm-up
+    (compiled code loads on first use)."""
+    run()
+    return units / min(run() for _ in range(repeats))
+
+
+def timed_steps_per_s(env: gym.Env, steps: int, seed: int = 0, repeats: int = REPEATS) -> float:
+    """Steps/s of ``env.step``, best of ``repeats`` runs of ``steps`` random-action steps."""
+    return best_rate(single_env_stepper(env, steps, seed), steps, repeats)
 
 
 def single_env_steps_per_s(env_id: str, steps: int, seed: int = 0, **options: Any) -> float:
@@ -62,20 +93,31 @@ def logged_env_steps_per_s(steps: int, seed: int = 0) -> float:
 
 
 def vector_env_steps_per_s(num_envs: int, steps: int, seed: int = 0, repeats: int = REPEATS) -> float:
-    """Env-steps/s of the native vector env (num_envs x steps), autoresets included; best of
-    ``repeats`` timed runs after an untimed warm-up."""
-    env = FlexLaunchVectorEnv(num_envs=num_envs)
-    rng = np.random.default_rng(seed)
-    actions = rng.uniform(-1, 1, size=(steps, num_envs, 1)).astype(np.float32)
-    env.reset(seed=seed)
-    best_s = math.inf
-    for repeat in range(repeats + 1):
-        start = time.perf_counter()
-        for action in actions:
-            env.step(action)
-        if repeat > 0:
-            best_s = min(best_s, time.perf_counter() - start)
-    return num_envs * steps / best_s
+    """Env-steps/s of the native vector env (num_envs x steps), best of ``repeats`` runs."""
+    return best_rate(vector_env_stepper(num_envs, steps, seed), num_envs * steps, repeats)
+
+
+def interleaved_rates(
+    cases: dict[str, tuple[Callable[[], float], int]], rounds: int, say: Callable[[str], None]
+) -> dict[str, list[float]]:
+    """Units/s of every case in each of ``rounds`` rounds; a round times every case once, back
+    to back, so the ratios within a round compare like machine conditions. ``cases`` maps a
+    name to (timing function, units per call); each is warmed up untimed first."""
+    for run, _ in cases.values():
+        run()
+    rates: dict[str, list[float]] = {name: [] for name in cases}
+    for round_index in range(rounds):
+        for name, (run, units) in cases.items():
+            rates[name].append(units / run())
+        ratio = rates["vector_4096"][-1] / rates["pendulum"][-1]
+        say(f"  round {round_index + 1}/{rounds}: vector env (4096) at {ratio:.0f}x Pendulum-v1")
+    return rates
+
+
+def ratio_spread(numerator: list[float], denominator: list[float]) -> dict[str, float]:
+    """Minimum, median and maximum of the per-round ratios."""
+    ratios = np.asarray(numerator) / np.asarray(denominator)
+    return {"min": float(ratios.min()), "median": float(np.median(ratios)), "max": float(ratios.max())}
 
 
 def vector_env_peak_memory_mb(num_envs: int, steps: int = 50) -> float:
@@ -91,25 +133,38 @@ def vector_env_peak_memory_mb(num_envs: int, steps: int = 50) -> float:
     return peak / 1e6
 
 
-def run_speed(steps: int = 5000, vector_steps: int = 1100, progress: bool = True) -> dict[str, Any]:
-    """All measurements of ``flexlaunch speed``. The default vector run is longer than one
-    10 s episode (1000 steps), so the all-at-once autoreset is in the timing."""
+def run_speed(steps: int = 2000, vector_steps: int = 300, rounds: int = ROUNDS, progress: bool = True) -> dict[str, Any]:
+    """All measurements of ``flexlaunch speed``, timed in ``rounds`` interleaved rounds of
+    ``steps`` single-env and ``vector_steps`` vector-env steps. Short rounds, many of them: a
+    round is then less likely to be hit by the machine's noise. By default the vector envs
+    run 3300 steps in all, past three 10 s episodes (1000 steps), so the all-at-once
+    autoresets are in the timing."""
 
     def say(message: str) -> None:
         if progress:
             print(message, flush=True)
 
-    results: dict[str, Any] = {}
-    say("[1/4] Pendulum-v1 and CartPole-v1 (references)")
-    results["pendulum_v1_steps_per_s"] = single_env_steps_per_s("Pendulum-v1", steps)
-    results["cartpole_v1_steps_per_s"] = single_env_steps_per_s("CartPole-v1", steps)
-    say("[2/4] FlexLaunch-v0 through gym.make (4 bending modes, sloshing, gyro, moderate turbulence)")
-    results["flexlaunch_v0_steps_per_s"] = single_env_steps_per_s("FlexLaunch-v0", steps)
-    say(f"[3/4] native vector env at {VECTOR_SIZES} envs")
-    results["vector_steps_per_s"] = {
-        str(n): vector_env_steps_per_s(n, max(vector_steps, steps) if n == 1 else vector_steps) for n in VECTOR_SIZES
+    say("[1/3] building Pendulum-v1, CartPole-v1, FlexLaunch-v0 (gym.make) and the vector envs")
+    cases: dict[str, tuple[Callable[[], float], int]] = {
+        "pendulum": (single_env_stepper(gym.make("Pendulum-v1"), steps), steps),
+        "cartpole": (single_env_stepper(gym.make("CartPole-v1"), steps), steps),
+        "flexlaunch": (single_env_stepper(gym.make("FlexLaunch-v0"), steps), steps),
     }
-    say("[4/4] peak memory of the 4096-env vector env; rerun logging overhead")
+    for n in VECTOR_SIZES:
+        n_steps = max(vector_steps, steps) if n == 1 else vector_steps
+        cases[f"vector_{n}"] = (vector_env_stepper(n, n_steps), n * n_steps)
+    say(f"[2/3] {rounds} rounds, each timing every case once")
+    rates = interleaved_rates(cases, rounds, say)
+    best = {name: max(values) for name, values in rates.items()}
+    results: dict[str, Any] = {
+        "pendulum_v1_steps_per_s": best["pendulum"],
+        "cartpole_v1_steps_per_s": best["cartpole"],
+        "flexlaunch_v0_steps_per_s": best["flexlaunch"],
+        "vector_steps_per_s": {str(n): best[f"vector_{n}"] for n in VECTOR_SIZES},
+        "rounds": rounds,
+        "rates_per_round": rates,
+    }
+    say("[3/3] peak memory of the 4096-env vector env; rerun logging overhead")
     results["vector4096_peak_mb"] = vector_env_peak_memory_mb(4096)
     try:
         results["flexlaunch_v0_logged_steps_per_s"] = logged_env_steps_per_s(steps)
@@ -120,6 +175,10 @@ def run_speed(steps: int = 5000, vector_steps: int = 1100, progress: bool = True
     results["ratios"] = {
         "single_vs_pendulum": results["flexlaunch_v0_steps_per_s"] / pendulum,
         "vector4096_vs_pendulum": results["vector_steps_per_s"]["4096"] / pendulum,
+    }
+    results["ratio_spread_per_round"] = {
+        "single_vs_pendulum": ratio_spread(rates["flexlaunch"], rates["pendulum"]),
+        "vector4096_vs_pendulum": ratio_spread(rates["vector_4096"], rates["pendulum"]),
     }
     results["targets"] = TARGETS
     results["targets_met"] = {
@@ -140,7 +199,10 @@ def format_speed(results: dict[str, Any]) -> str:
     ]
     rows += [(f"FlexLaunch vector env, {n} envs", value) for n, value in results["vector_steps_per_s"].items()]
     lines += [f"| {name} | {value:,.0f} | {value / pendulum:.2f} |" for name, value in rows]
-    lines.append(f"\npeak memory, 4096-env vector env: {results['vector4096_peak_mb']:.1f} MB (target < 200 MB)")
+    lines.append(f"\nbest of {results['rounds']} interleaved rounds per case; the ratio within each round (min / median / max):")
+    for key, spread in results["ratio_spread_per_round"].items():
+        lines.append(f"  {key}: {spread['min']:.2f} / {spread['median']:.2f} / {spread['max']:.2f}")
+    lines.append(f"peak memory, 4096-env vector env: {results['vector4096_peak_mb']:.1f} MB (target < 200 MB)")
     if results.get("logging_slowdown") is not None:
         lines.append(f"rerun recording (every step, .rrd file): {results['logging_slowdown']:.2f}x slower than unlogged stepping")
     met = ", ".join(f"{key}: {'met' if value else 'NOT met'}" for key, value in results["targets_met"].items())
