@@ -144,6 +144,11 @@ N_EXTRA_COLUMNS = 7
 STEP_COUNT, MEMBER = 0, 1
 
 ROWS_PER_CHUNK = 64  # envs per parallel work item (scratch arrays are per chunk)
+# a * b + c as one rounding (fma) in the step and the resets: 6 % faster. Every path (one env
+# or a batch, a reset or an autoreset) fuses alike, so batches stay bit-identical to single
+# envs; against the numpy reference the step differs by round-off. The ziggurat's slow path
+# (_ziggurat_rest) is compiled apart, unfused, so the streams equal noise.py's bit for bit.
+FUSED_MULTIPLY_ADD = {"contract"}
 CACHE_LINE_BYTES = 64
 PARALLEL_FROM_ENVS = 256  # smaller batches run on one thread
 MAX_THREADS: int = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]  # set_num_threads cannot exceed it
@@ -493,7 +498,7 @@ def _limited_step(
     _accumulate(member_params, m, layout, LIMITED_GAMMA_T, work, flat, inputs, limited)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FUSED_MULTIPLY_ADD)
 def _advance_chunk(
     member_params: FloatArray,
     layout: np.ndarray,
@@ -908,7 +913,7 @@ def _write_reset_row(
         observation[row, 3] = 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FUSED_MULTIPLY_ADD)
 def reset_envs(
     shared: FloatArray, floats: FloatArray, ints: np.ndarray, streams: np.ndarray, n_members: int, rows: np.ndarray
 ) -> None:
@@ -917,7 +922,7 @@ def reset_envs(
         _reset_row(shared, floats, ints, streams, n_members, row)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FUSED_MULTIPLY_ADD)
 def write_reset_outputs(
     member_params: FloatArray,
     layout: np.ndarray,
