@@ -81,8 +81,13 @@ def test_cli_rejects_unknown_option():
 def test_speed_command_writes_json(tmp_path):
     """`flexlaunch speed` runs end to end (tiny budget) and reports every documented figure."""
     path = tmp_path / "speed.json"
-    assert main(["speed", "--steps", "200", "--vector-steps", "5", "--json", str(path)]) == 0
+    assert main(["speed", "--steps", "200", "--vector-steps", "5", "--rounds", "3", "--json", str(path)]) == 0
     results = json.loads(path.read_text())
+    assert results["rounds"] == 3 and all(len(rates) == 3 for rates in results["rates_per_round"].values())
+    for spread in results["ratio_spread_per_round"].values():  # per-round ratios, like machine conditions
+        assert 0 < spread["min"] <= spread["median"] <= spread["max"]
+    best_pendulum = max(results["rates_per_round"]["pendulum"])  # a case's speed is its best round
+    assert results["pendulum_v1_steps_per_s"] == best_pendulum
     assert set(results["vector_steps_per_s"]) == {"1", "64", "1024", "4096"}
     assert results["vector4096_peak_mb"] > 0 and results["ratios"]["single_vs_pendulum"] > 0
     assert results["vector4096_peak_mb"] < 200  # memory is not timing noise: this one is a hard target
@@ -90,7 +95,7 @@ def test_speed_command_writes_json(tmp_path):
 
 def test_single_env_speed_stays_near_pendulum():
     """Regression guard, a ratio in one run (absolute timings are noise here): FlexLaunch-v0
-    through gym.make runs at 1.2-1.3x Pendulum-v1 on the 2-core machine; the numpy step ran
+    through gym.make runs at about 1.2x Pendulum-v1 on the 2-core machine; the numpy step ran
     at 0.12x. Below 0.4x the compiled step has fallen out of the path."""
     from flexlaunch_env.speed import single_env_steps_per_s
 
