@@ -8,6 +8,13 @@ import time
 from pathlib import Path
 
 
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="flexlaunch", description="Aeroelastic launcher model of Mooij & Gransden (2016).")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -19,9 +26,11 @@ def _parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--vehicle", type=Path, default=None, help="vehicle TOML file (default: shipped PacAstro t = 63 s)")
     speed = commands.add_parser("speed", help="steps/s of FlexLaunch-v0 and its vector env against Pendulum-v1 and CartPole-v1")
     speed.add_argument("--json", type=Path, default=None, help="write the measurements to this JSON file")
-    speed.add_argument("--steps", type=int, default=2000, help="single-env steps per round (default 2000)")
-    speed.add_argument("--vector-steps", type=int, default=300, help="vector-env steps per round (default 300)")
-    speed.add_argument("--rounds", type=int, default=10, help="interleaved timing rounds; each case's best counts (default 10)")
+    speed.add_argument("--steps", type=_positive_int, default=2000, help="single-env steps per round (default 2000)")
+    speed.add_argument("--vector-steps", type=_positive_int, default=300, help="vector-env steps per round (default 300)")
+    speed.add_argument(
+        "--rounds", type=_positive_int, default=10, help="interleaved timing rounds; each case's best counts (default 10)"
+    )
     bench = commands.add_parser("benchmark", help="PD, filtered PD and the shipped RL policy on the scenario matrix")
     bench.add_argument(
         "--out", type=Path, default=Path("results/benchmark"), help="output directory (default: results/benchmark)"

@@ -377,13 +377,15 @@ class LauncherCore:
         self._compiled_step = kernel.bind_step(self.kernel_data, self.state, self.workspace)
 
     def __getstate__(self) -> dict[str, Any]:
-        """Pickle without the views (pickle would copy them apart from the state they view) and
-        without the scratch workspace (sized for this process's threads)."""
-        dropped = {*self._STATE_VIEWS, "workspace"}
+        """Pickle without the views (pickle would copy them apart from the state they view),
+        without the scratch workspace (sized for this process's threads) and without the packed
+        kernel data (its layout belongs to one version of kernel.py; rebuilt on unpickling)."""
+        dropped = {*self._STATE_VIEWS, "workspace", "kernel_data"}
         return {key: value for key, value in self.__dict__.items() if key not in dropped}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+        self.kernel_data = self._kernel_data()  # packed for this version's kernel, whatever pickled it
         self.workspace = self._workspace()
         self._bind_state()
 

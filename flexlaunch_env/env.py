@@ -101,8 +101,8 @@ class FlexLaunchEnv(gym.Env[np.ndarray, np.ndarray]):
 
     - v0: initial release. Within v0 the noise streams changed twice (per-env xoshiro256++
       streams, then ziggurat normals): the same seed gives another turbulence realisation.
-      The compiled step now fuses multiply-adds: trajectories differ from earlier v0 builds
-      by round-off only.
+      The compiled step now fuses multiply-adds: trajectories differ from earlier v0 builds,
+      and from CPUs without fma, by round-off only.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 100}  # noqa: RUF012 - Gymnasium declares it per instance

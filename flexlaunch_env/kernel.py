@@ -43,6 +43,8 @@ from flexlaunch_env.noise import INV_2_53, MAGNITUDE_MASK, STATE_WORDS, ZIGGURAT
 from flexlaunch_env.simulator import EPS, EPS_DDOT, EPS_DOT, DiscreteLauncher, zoh
 
 SERVO_STATES = (EPS_DDOT, EPS_DOT, EPS)
+if SERVO_STATES != (EPS_DDOT, EPS_DDOT + 1, EPS_DDOT + 2):  # the scratch and write-back loops rely on it
+    raise ImportError("kernel.py expects the servo states (eps_ddot, eps_dot, eps) consecutive in the state vector")
 FIRST_MODAL_STATE = 6  # states 6, 7, ... are (eta_dot, eta) pairs (statespace.py)
 # Names of the per-step signals: the first columns of the kernel's output buffer.
 SIGNAL_NAMES = (
@@ -146,8 +148,9 @@ STEP_COUNT, MEMBER = 0, 1
 ROWS_PER_CHUNK = 64  # envs per parallel work item (scratch arrays are per chunk)
 # a * b + c as one rounding (fma) in the step and the resets: 6 % faster. Every path (one env
 # or a batch, a reset or an autoreset) fuses alike, so batches stay bit-identical to single
-# envs; against the numpy reference the step differs by round-off. The ziggurat's slow path
-# (_ziggurat_rest) is compiled apart, unfused, so the streams equal noise.py's bit for bit.
+# envs; against the numpy reference the step differs by round-off, and on a CPU without fma
+# numba compiles it unfused (other round-off). The ziggurat's slow path (_ziggurat_rest) is
+# compiled with fastmath off, so the normals equal noise.py's bit for bit.
 FUSED_MULTIPLY_ADD = {"contract"}
 CACHE_LINE_BYTES = 64
 PARALLEL_FROM_ENVS = 256  # smaller batches run on one thread
@@ -266,7 +269,7 @@ def _ziggurat_word(word: np.uint64, shared: FloatArray) -> tuple[float, int, int
     return (-x if negative else x), layer, magnitude, magnitude < shared[ZIGGURAT_K + layer]  # type: ignore[return-value]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=False)  # explicit: numba would pass a caller's fastmath on to it
 def _ziggurat_rest(state: np.ndarray, row: int, shared: FloatArray, layer: int, magnitude: int, x: float) -> float:
     """``standard_normal`` after a word missed the fast path: the tail beyond r (Marsaglia
     1964) or the wedge test, then fresh words until one is accepted. Kept out of line: the
@@ -820,10 +823,14 @@ class Workspace(NamedTuple):
 
 
 def cache_aligned_zeros(shape: tuple[int, ...], dtype: type = np.float64) -> np.ndarray:
-    """Zeros whose first element starts a cache line (CACHE_LINE_BYTES). The scratch rows are
-    then line-aligned too (ROWS_PER_CHUNK doubles is whole lines), so no vector load of a
-    product straddles two lines: a scratch block 16 bytes off a line measured 14 % slower."""
+    """Zeros whose first element starts a cache line (CACHE_LINE_BYTES). The scratch rows of
+    a full chunk are then line-aligned too (ROWS_PER_CHUNK doubles is whole lines), so no
+    vector load of a product straddles two lines: a scratch block 16 bytes off a line
+    measured 14 % slower. A copy or a pickle of the array need not be aligned: ``LauncherCore``
+    builds its workspace afresh on unpickling."""
     itemsize = np.dtype(dtype).itemsize
+    if CACHE_LINE_BYTES % itemsize:
+        raise ValueError(f"items of {itemsize} bytes cannot all start a {CACHE_LINE_BYTES}-byte line")
     size = math.prod(shape)
     buffer: np.ndarray = np.zeros(size + CACHE_LINE_BYTES // itemsize, dtype=dtype)
     start = (-buffer.ctypes.data % CACHE_LINE_BYTES) // itemsize

@@ -23,7 +23,9 @@ import numpy as np
 import flexlaunch_env  # noqa: F401 - registers FlexLaunch-v0
 from flexlaunch_env.env import FlexLaunchVectorEnv
 
-VECTOR_SIZES = (1, 64, 1024, 4096)
+TARGET_ENVS = 4096  # the vector env size the speed and memory targets are for
+VECTOR_SIZES = (1, 64, 1024, TARGET_ENVS)
+TARGET_CASE = f"vector_{TARGET_ENVS}"
 ROUNDS = 10  # interleaved timing rounds; each case's best counts (the machine's noise only slows)
 REPEATS = 3  # timed runs of the standalone measurements (best of)
 TARGETS = {"single_vs_pendulum": 1.0, "vector4096_vs_pendulum": 100.0, "vector4096_peak_mb": 200.0}
@@ -109,8 +111,8 @@ def interleaved_rates(
     for round_index in range(rounds):
         for name, (run, units) in cases.items():
             rates[name].append(units / run())
-        ratio = rates["vector_4096"][-1] / rates["pendulum"][-1]
-        say(f"  round {round_index + 1}/{rounds}: vector env (4096) at {ratio:.0f}x Pendulum-v1")
+        ratio = rates[TARGET_CASE][-1] / rates["pendulum"][-1]
+        say(f"  round {round_index + 1}/{rounds}: vector env ({TARGET_ENVS} envs) at {ratio:.0f}x Pendulum-v1")
     return rates
 
 
@@ -136,9 +138,11 @@ def vector_env_peak_memory_mb(num_envs: int, steps: int = 50) -> float:
 def run_speed(steps: int = 2000, vector_steps: int = 300, rounds: int = ROUNDS, progress: bool = True) -> dict[str, Any]:
     """All measurements of ``flexlaunch speed``, timed in ``rounds`` interleaved rounds of
     ``steps`` single-env and ``vector_steps`` vector-env steps. Short rounds, many of them: a
-    round is then less likely to be hit by the machine's noise. By default the vector envs
-    run 3300 steps in all, past three 10 s episodes (1000 steps), so the all-at-once
-    autoresets are in the timing."""
+    round is then less likely to be hit by the machine's noise. Under random actions most
+    episodes diverge within a few hundred steps (4096 envs: about 4000 episode ends per 300
+    steps), so every round includes autoresets."""
+    if rounds < 1 or steps < 1 or vector_steps < 1:
+        raise ValueError(f"rounds, steps and vector_steps must be positive, got {rounds}, {steps}, {vector_steps}")
 
     def say(message: str) -> None:
         if progress:
@@ -164,21 +168,22 @@ def run_speed(steps: int = 2000, vector_steps: int = 300, rounds: int = ROUNDS, 
         "rounds": rounds,
         "rates_per_round": rates,
     }
-    say("[3/3] peak memory of the 4096-env vector env; rerun logging overhead")
-    results["vector4096_peak_mb"] = vector_env_peak_memory_mb(4096)
+    say(f"[3/3] peak memory of the {TARGET_ENVS}-env vector env; rerun logging overhead")
+    results["vector4096_peak_mb"] = vector_env_peak_memory_mb(TARGET_ENVS)
     try:
         results["flexlaunch_v0_logged_steps_per_s"] = logged_env_steps_per_s(steps)
-        results["logging_slowdown"] = results["flexlaunch_v0_steps_per_s"] / results["flexlaunch_v0_logged_steps_per_s"]
+        unlogged = single_env_steps_per_s("FlexLaunch-v0", steps)  # timed alike: best of REPEATS
+        results["logging_slowdown"] = unlogged / results["flexlaunch_v0_logged_steps_per_s"]
     except ImportError:
         results["logging_slowdown"] = None
     pendulum = results["pendulum_v1_steps_per_s"]
     results["ratios"] = {
         "single_vs_pendulum": results["flexlaunch_v0_steps_per_s"] / pendulum,
-        "vector4096_vs_pendulum": results["vector_steps_per_s"]["4096"] / pendulum,
+        "vector4096_vs_pendulum": results["vector_steps_per_s"][str(TARGET_ENVS)] / pendulum,
     }
     results["ratio_spread_per_round"] = {
         "single_vs_pendulum": ratio_spread(rates["flexlaunch"], rates["pendulum"]),
-        "vector4096_vs_pendulum": ratio_spread(rates["vector_4096"], rates["pendulum"]),
+        "vector4096_vs_pendulum": ratio_spread(rates[TARGET_CASE], rates["pendulum"]),
     }
     results["targets"] = TARGETS
     results["targets_met"] = {
@@ -202,7 +207,7 @@ def format_speed(results: dict[str, Any]) -> str:
     lines.append(f"\nbest of {results['rounds']} interleaved rounds per case; the ratio within each round (min / median / max):")
     for key, spread in results["ratio_spread_per_round"].items():
         lines.append(f"  {key}: {spread['min']:.2f} / {spread['median']:.2f} / {spread['max']:.2f}")
-    lines.append(f"peak memory, 4096-env vector env: {results['vector4096_peak_mb']:.1f} MB (target < 200 MB)")
+    lines.append(f"peak memory, {TARGET_ENVS}-env vector env: {results['vector4096_peak_mb']:.1f} MB (target < 200 MB)")
     if results.get("logging_slowdown") is not None:
         lines.append(f"rerun recording (every step, .rrd file): {results['logging_slowdown']:.2f}x slower than unlogged stepping")
     met = ", ".join(f"{key}: {'met' if value else 'NOT met'}" for key, value in results["targets_met"].items())

@@ -123,3 +123,25 @@ def test_normals_are_standard():
 def test_seed_state_is_never_zero():
     state = noise.seed_state(np.random.default_rng(2))
     assert state.dtype == np.uint64 and state.shape == (noise.STATE_WORDS,) and state.any()
+
+
+def test_ziggurat_slow_path_stays_unfused_inside_the_fused_kernel():
+    """The kernel's step is compiled with fma contraction, and numba passes a caller's fastmath
+    on to callees that set none; the ziggurat's wedge test (f0 - f1) * u + f1 < exp(...) must
+    not fuse, or an accept could differ from noise.py's. Its decorator sets fastmath off: a
+    fresh (uncached, so inspectable) compile with the same options, called from a fused
+    caller, has no contracted instruction."""
+    options = {key: value for key, value in kernel._ziggurat_rest.targetoptions.items() if key != "nopython"}
+    options["cache"] = False
+    assert options["fastmath"] is False
+    rest = numba.njit(**options)(kernel._ziggurat_rest.py_func)
+
+    @numba.njit(fastmath=kernel.FUSED_MULTIPLY_ADD)
+    def fused_caller(state: np.ndarray, shared: np.ndarray) -> float:
+        return rest(state, 0, shared, 5, 0, 0.5) + 1.0 * state.shape[0]
+
+    state = noise.seed_state(np.random.default_rng(3))[None, :].copy()
+    assert math.isfinite(fused_caller(state, _shared()))
+    (signature,) = rest.signatures
+    ir = rest.inspect_llvm(signature)
+    assert "fmul" in ir and "contract" not in ir

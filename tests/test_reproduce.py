@@ -102,3 +102,10 @@ def test_single_env_speed_stays_near_pendulum():
     pendulum = single_env_steps_per_s("Pendulum-v1", 2000)
     flexlaunch = single_env_steps_per_s("FlexLaunch-v0", 2000)
     assert flexlaunch / pendulum > 0.4
+
+
+@pytest.mark.parametrize("option", ["--rounds", "--steps", "--vector-steps"])
+def test_speed_rejects_non_positive_counts(option):
+    """No round, no timing: a zero or negative count is an argument error, not a crash later."""
+    with pytest.raises(SystemExit):
+        main(["speed", option, "0"])
