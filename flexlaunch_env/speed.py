@@ -100,19 +100,22 @@ def vector_env_steps_per_s(num_envs: int, steps: int, seed: int = 0, repeats: in
 
 
 def interleaved_rates(
-    cases: dict[str, tuple[Callable[[], float], int]], rounds: int, say: Callable[[str], None]
+    cases: dict[str, tuple[Callable[[], float], int]],
+    rounds: int,
+    after_round: Callable[[int, dict[str, list[float]]], None] | None = None,
 ) -> dict[str, list[float]]:
     """Units/s of every case in each of ``rounds`` rounds; a round times every case once, back
     to back, so the ratios within a round compare like machine conditions. ``cases`` maps a
-    name to (timing function, units per call); each is warmed up untimed first."""
+    name to (timing function, units per call); each is warmed up untimed first.
+    ``after_round(index, rates)`` is called after each round (progress)."""
     for run, _ in cases.values():
         run()
     rates: dict[str, list[float]] = {name: [] for name in cases}
     for round_index in range(rounds):
         for name, (run, units) in cases.items():
             rates[name].append(units / run())
-        ratio = rates[TARGET_CASE][-1] / rates["pendulum"][-1]
-        say(f"  round {round_index + 1}/{rounds}: vector env ({TARGET_ENVS} envs) at {ratio:.0f}x Pendulum-v1")
+        if after_round is not None:
+            after_round(round_index, rates)
     return rates
 
 
@@ -158,7 +161,12 @@ def run_speed(steps: int = 2000, vector_steps: int = 300, rounds: int = ROUNDS, 
         n_steps = max(vector_steps, steps) if n == 1 else vector_steps
         cases[f"vector_{n}"] = (vector_env_stepper(n, n_steps), n * n_steps)
     say(f"[2/3] {rounds} rounds, each timing every case once")
-    rates = interleaved_rates(cases, rounds, say)
+
+    def progress_line(round_index: int, rates: dict[str, list[float]]) -> None:
+        ratio = rates[TARGET_CASE][-1] / rates["pendulum"][-1]
+        say(f"  round {round_index + 1}/{rounds}: vector env ({TARGET_ENVS} envs) at {ratio:.0f}x Pendulum-v1")
+
+    rates = interleaved_rates(cases, rounds, progress_line)
     best = {name: max(values) for name, values in rates.items()}
     results: dict[str, Any] = {
         "pendulum_v1_steps_per_s": best["pendulum"],

@@ -109,3 +109,20 @@ def test_speed_rejects_non_positive_counts(option):
     """No round, no timing: a zero or negative count is an argument error, not a crash later."""
     with pytest.raises(SystemExit):
         main(["speed", option, "0"])
+
+
+def test_vector_env_speed_stays_far_above_pendulum():
+    """Regression guard, ratios within one run (absolute timings are noise here): the 1024-env
+    vector env runs at about 95x Pendulum-v1 on the 2-core machine, the numpy backend at
+    about 8x. Below 30x (best of 3 interleaved rounds) the compiled step has fallen out of
+    the vector path."""
+    import gymnasium as gym
+
+    from flexlaunch_env.speed import interleaved_rates, single_env_stepper, vector_env_stepper
+
+    cases = {
+        "pendulum": (single_env_stepper(gym.make("Pendulum-v1"), 1000), 1000),
+        "vector": (vector_env_stepper(1024, 100), 1024 * 100),
+    }
+    rates = interleaved_rates(cases, 3)
+    assert max(rates["vector"]) / max(rates["pendulum"]) > 30.0
