@@ -64,16 +64,12 @@ def vector_env_stepper(num_envs: int, steps: int, seed: int = 0) -> Callable[[],
     return run
 
 
-def best_rate(run: Callable[[], float], units: int, repeats: int = REPEATS) -> float:
-    """Units per second of the best of ``repeats`` timed calls, after an untimed warm-up
-    (compiled code loads on first use)."""
-    run()
-    return units / min(run() for _ in range(repeats))
-
-
 def timed_steps_per_s(env: gym.Env, steps: int, seed: int = 0, repeats: int = REPEATS) -> float:
-    """Steps/s of ``env.step``, best of ``repeats`` runs of ``steps`` random-action steps."""
-    return best_rate(single_env_stepper(env, steps, seed), steps, repeats)
+    """Steps/s of ``env.step``, best of ``repeats`` runs of ``steps`` random-action steps, after
+    an untimed warm-up (compiled code loads on first use)."""
+    run = single_env_stepper(env, steps, seed)
+    run()
+    return steps / min(run() for _ in range(repeats))
 
 
 def single_env_steps_per_s(env_id: str, steps: int, seed: int = 0, **options: Any) -> float:
@@ -92,11 +88,6 @@ def logged_env_steps_per_s(steps: int, seed: int = 0) -> float:
         rate = timed_steps_per_s(env, steps, seed)
         env.close()
         return rate
-
-
-def vector_env_steps_per_s(num_envs: int, steps: int, seed: int = 0, repeats: int = REPEATS) -> float:
-    """Env-steps/s of the native vector env (num_envs x steps), best of ``repeats`` runs."""
-    return best_rate(vector_env_stepper(num_envs, steps, seed), num_envs * steps, repeats)
 
 
 def interleaved_rates(
