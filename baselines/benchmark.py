@@ -60,8 +60,8 @@ def run_episodes(controller: Controller, scenario: dict[str, Any], n_episodes: i
     env = FlexLaunchVectorEnv(num_envs=n_episodes, **scenario)
     controller = bind_controller(controller, env)
     observation, _ = env.reset(seed=seed)
-    dt, steps = env.config.dt_s, env.config.max_steps
-    step_rad = math.radians(env.config.pitch_command_deg)
+    dt, steps = env.config.plant.dt_s, env.config.max_steps
+    step_rad = math.radians(env.config.task.pitch_command_deg)
     alive = np.ones(n_episodes, dtype=bool)
     stable = np.ones(n_episodes, dtype=bool)
     sums = {key: np.zeros(n_episodes) for key in ("itae", "square", "rate_time", "duration")}

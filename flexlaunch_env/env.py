@@ -133,7 +133,7 @@ class FlexLaunchEnv(gym.Env[np.ndarray, np.ndarray]):
         self.render_mode = render_mode
         self.config = make_config(preset, **options)
         self.core = LauncherCore(self.config, 1)
-        self.metadata = {**self.metadata, "render_fps": self.config.control_rate_hz}
+        self.metadata = {**self.metadata, "render_fps": self.config.plant.control_rate_hz}
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         bound = self.core.observation_bounds()
         self.observation_space = spaces.Box(-bound, bound, dtype=np.float32)

@@ -3,7 +3,10 @@ itself across batch sizes and threads."""
 
 from __future__ import annotations
 
+import os
 import pickle
+import subprocess
+import sys
 
 import gymnasium as gym
 import numpy as np
@@ -151,7 +154,7 @@ def test_compiled_response_equals_continuous_model_below_the_limits():
         result = core.step(np.array([action]))
         assert result.signals[0, SIGNAL_NAMES.index("time_on_rate_limit_s")] == 0.0
         states.append(core.x[0].copy())
-    time = np.arange(steps) * core.config.dt_s
+    time = np.arange(steps) * core.config.plant.dt_s
     inputs = np.column_stack([actions * core.action_scale_rad, np.zeros(steps)])
     system = scipy.signal.StateSpace(model.A, model.B, np.eye(model.n_states), np.zeros((model.n_states, 2)))
     _, _, reference = scipy.signal.lsim(system, inputs, time, interp=False)
@@ -222,7 +225,7 @@ def test_non_finite_states_end_the_episode_as_divergence_in_both_backends():
     for result in results:
         np.testing.assert_array_equal(result.terminated, [True, True, True, False])
         np.testing.assert_array_equal(result.broke_up, [False, False, False, False])
-        penalty = make_config().reward.termination_penalty
+        penalty = make_config().task.reward.termination_penalty
         np.testing.assert_array_equal(result.reward[:3], -penalty)
     np.testing.assert_allclose(results[0].reward[3], results[1].reward[3], rtol=1e-12)
 
@@ -338,3 +341,31 @@ def test_task_py_reads_no_other_module_of_the_package():
         if isinstance(node, ast.ImportFrom | ast.Import):
             modules = [node.module or ""] if isinstance(node, ast.ImportFrom) else [alias.name for alias in node.names]
             assert not any(module.startswith("flexlaunch_env") for module in modules), modules
+
+
+BOUNDS_SCRIPT = """
+import numpy as np
+from flexlaunch_env.sim.core import LauncherCore, make_config
+scenarios = (
+    dict(max_rate_deg_s=3.0, observation="full", sensor_noise_rad=1e-3, dispersion=1.0, dispersion_pool=3),
+    dict(command="schedule", command_schedule=((0.1, 3.0),), n_bending_modes=2, substeps=3),
+)
+for options in scenarios:
+    core = LauncherCore(make_config(**options), 3)
+    core.reset_rows(np.arange(3), [0, 1, 2])
+    rng = np.random.default_rng(0)
+    for _ in range(30):  # hard over: the limited sub-steps run; some envs autoreset
+        core.step(rng.uniform(-2.0, 2.0, 3), rng.uniform(size=3) < 0.1)
+    core.autoreset_rows(np.array([0, 2]), np.zeros((3, core.observation_size), np.float32), np.zeros((3, 26)))
+print("inside")
+"""
+
+
+def test_the_compiled_step_stays_inside_its_arrays(tmp_path):
+    """The compiled code checks no index, and its scratch block is cut into parts by
+    ``packing.scratch_offsets``; compiled afresh with numba's bounds checks on, a step through
+    every path (limited sub-steps, full observation, noise, dispersion, resets, another mode
+    and sub-step count) reads and writes inside its arrays (a part one row short fails here)."""
+    environment = {**os.environ, "NUMBA_BOUNDSCHECK": "1", "NUMBA_CACHE_DIR": str(tmp_path)}
+    result = subprocess.run([sys.executable, "-c", BOUNDS_SCRIPT], env=environment, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0 and "inside" in result.stdout, result.stderr[-2000:]

@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flexlaunch_env.sim.core import LauncherCore, make_config, peak_station_columns
+from flexlaunch_env.sim.core import LauncherCore, make_config
 from flexlaunch_env.sim.loads import peak_stations
+from flexlaunch_env.sim.plant import peak_station_columns
 
 
 def test_polygon_vertices_are_kept_and_interior_points_dropped():

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from flexlaunch_env.sim import kernel, task
-from flexlaunch_env.sim.core import RewardWeights
+from flexlaunch_env.sim.config import RewardWeights
 
 WEIGHTS = RewardWeights().cost_weights
 PENALTY = RewardWeights().termination_penalty

@@ -99,10 +99,22 @@ class SensedObservation(enum.IntEnum):
     PREVIOUS_ACTION = 3
 
 
+class FullObservationTail(enum.IntEnum):
+    """Entries of the privileged ``observation="full"`` after the model's n_states states
+    (entry n_states + k is member k): the two Dryden states, the command, the previous action."""
+
+    GUST_STATE_1 = 0
+    GUST_STATE_2 = 1
+    THETA_CMD_RAD = 2
+    PREVIOUS_ACTION = 3
+
+
 SENSED_OBSERVATION_NAMES: tuple[str, ...] = tuple(entry.name.lower() for entry in SensedObservation)
+FULL_OBSERVATION_TAIL_NAMES: tuple[str, ...] = tuple(entry.name.lower() for entry in FullObservationTail)
 OUTPUT_NAMES: tuple[str, ...] = tuple(column.name.lower() for column in Output)
 N_SIGNALS = int(Output.REWARD)  # the signals come first
 SIGNAL_NAMES: tuple[str, ...] = OUTPUT_NAMES[:N_SIGNALS]
 N_OUTPUTS = len(OUTPUT_NAMES)
 assert [int(column) for column in Output] == list(range(N_OUTPUTS)), "Output columns must be 0, 1, 2, ..."
 assert [int(entry) for entry in SensedObservation] == list(range(len(SensedObservation)))
+assert [int(entry) for entry in FullObservationTail] == list(range(len(FullObservationTail)))

@@ -13,10 +13,9 @@ env, and an env's numbers do not depend on the batch it is in.
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -26,6 +25,7 @@ from flexlaunch_env.model.layout import (
     EPS,
     EPS_DDOT,
     EPS_DOT,
+    FULL_OBSERVATION_TAIL_NAMES,
     N_OUTPUTS,
     N_SENSOR_OUTPUTS,
     N_SIGNALS,
@@ -35,277 +35,23 @@ from flexlaunch_env.model.layout import (
     THETA,
     THETA_MEAS_OUTPUT,
     FloatArray,
+    FullObservationTail,
     Output,
     Q,
     SensedObservation,
     eta_states,
 )
-from flexlaunch_env.model.statespace import LinearModel, ModelConfig, build_linear_model
+from flexlaunch_env.model.statespace import LinearModel
 from flexlaunch_env.model.vehicle import Vehicle, load_vehicle
 from flexlaunch_env.sim import kernel, packing, task
-from flexlaunch_env.sim.loads import LoadModel
+from flexlaunch_env.sim.config import EnvConfig, PlantConfig, RewardWeights, TaskConfig, make_config
 from flexlaunch_env.sim.noise import STATE_WORDS, seed_state, standard_normals, uniforms
 from flexlaunch_env.sim.packing import BatchState, KernelData, Workspace, member_fields
-from flexlaunch_env.sim.scenarios import presets
-from flexlaunch_env.sim.simulator import ActuatorLimits, DiscreteLauncher, StepReport
+from flexlaunch_env.sim.plant import actuator_limits, build_members, peak_station_columns
+from flexlaunch_env.sim.simulator import StepReport
 from flexlaunch_env.sim.turbulence import DrydenVertical, sigma_w_for
 
 ALL_ROWS = slice(None)  # default row index of the per-env signal helpers
-SENSORS = ("ideal", "gyro")
-OBSERVATIONS = ("sensed", "full")
-COMMAND_KINDS = ("step", "random_step", "schedule")
-BACKENDS = ("compiled", "numpy")
-
-
-@dataclass(frozen=True)
-class RewardWeights:
-    """r = exp(-c) with the dimensionless cost
-
-        c = w_track (e / e_ref)^2 + w_effort a^2 + w_rate (a - a_prev)^2
-            + w_load (f / f_ref)^2 + w_actuator (M_e / M_ref)^2
-
-    e: pitch error theta_cmd - theta (rad), e_ref = 1 deg; a: normalised swivel command;
-    f: structural load fraction |M| / M_yield, f_ref = 0.1; M_e = I_e eps_ddot, the
-    actuation moment of Fig. 11, M_ref = 10 kN m. The load weight is small on purpose: holding
-    a pitch command at max q needs angle of attack, whose static aerodynamic bending moment
-    (f ~ 0.05 for 2 deg) no controller can avoid; a large weight teaches the agent to refuse
-    the command (seen in training: it held 1 deg of a 2 deg step). The reward lies in (0, 1] per step, so
-    flying on always beats ending the episode (a negative per-step cost would teach an agent
-    to diverge on purpose); on termination ``termination_penalty`` is subtracted once.
-    """
-
-    tracking: float = 1.0
-    effort: float = 0.01
-    rate: float = 0.1
-    load: float = 0.1
-    actuator: float = 4.0
-    termination_penalty: float = 100.0
-    error_reference_rad: float = math.radians(1.0)
-    load_fraction_reference: float = 0.1
-    actuator_moment_reference_n_m: float = 1.0e4
-
-    @property
-    def cost_weights(self) -> tuple[float, ...]:
-        """The weights and references in ``task.step_cost``'s order."""
-        return (
-            self.tracking,
-            self.effort,
-            self.rate,
-            self.load,
-            self.actuator,
-            self.error_reference_rad,
-            self.load_fraction_reference,
-            self.actuator_moment_reference_n_m,
-        )
-
-
-@dataclass(frozen=True)
-class EnvConfig:
-    """Options of ``FlexLaunch-v1``; see the env docstring for each."""
-
-    n_bending_modes: int = 4
-    sloshing: str = "mechanical"
-    sensor: str = "gyro"
-    x_gyro_m: float | None = None
-    turbulence: str | float = "moderate"
-    pitch_command_deg: float = 2.0
-    command: str = "step"
-    command_schedule: tuple[tuple[float, float], ...] = ()
-    random_step_max_deg: float = 4.0
-    random_onset_max_s: float = 2.0
-    episode_length_s: float = 10.0
-    control_rate_hz: float = 100.0
-    substeps: int = 10
-    observation: str = "sensed"
-    sensor_noise_rad: float = 0.0
-    sensor_bias_rad: float = 0.0
-    max_deflection_deg: float | None = None
-    max_rate_deg_s: float | None = None
-    structural_damping_ratio: float | None = None
-    convention: str = "physical"
-    divergence_deg: float = 30.0
-    reward: RewardWeights = field(default_factory=RewardWeights)
-    vehicle_file: str | None = None
-    dispersion: float = 0.0
-    dispersion_pool: int = 16
-    dispersion_seed: int = 0
-    render_exaggeration: float = 100.0
-    backend: str = "compiled"
-
-    def __post_init__(self) -> None:
-        _check_choice("sensor", self.sensor, SENSORS)
-        _check_choice("backend", self.backend, BACKENDS)
-        _check_choice("observation", self.observation, OBSERVATIONS)
-        _check_choice("command", self.command, COMMAND_KINDS)
-        for name in ("episode_length_s", "control_rate_hz", "divergence_deg", "random_step_max_deg", "render_exaggeration"):
-            value = getattr(self, name)
-            if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
-                raise ValueError(f"{name} must be a positive number, got {value!r}")
-        if not isinstance(self.dispersion_pool, int) or isinstance(self.dispersion_pool, bool) or self.dispersion_pool < 1:
-            raise ValueError(f"dispersion_pool must be a positive integer, got {self.dispersion_pool!r}")
-        if not isinstance(self.dispersion_seed, int):
-            raise ValueError(f"dispersion_seed must be an integer, got {self.dispersion_seed!r}")
-        for name in ("sensor_noise_rad", "random_onset_max_s", "dispersion"):
-            value = getattr(self, name)
-            if not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
-                raise ValueError(f"{name} must be a non-negative number, got {value!r}")
-        for name in ("pitch_command_deg", "sensor_bias_rad", "x_gyro_m"):
-            value = getattr(self, name)
-            if name == "x_gyro_m" and value is None:
-                continue  # the vehicle file's gyro station
-            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-                raise ValueError(f"{name} must be a finite number, got {value!r}")
-        if not isinstance(self.reward, RewardWeights):
-            raise ValueError(f"reward must be a RewardWeights, got {type(self.reward).__name__}")
-        if isinstance(self.dispersion_seed, bool):
-            raise ValueError(f"dispersion_seed must be an integer, got {self.dispersion_seed!r}")
-        if not isinstance(self.substeps, int) or isinstance(self.substeps, bool) or self.substeps < 1:
-            raise ValueError(f"substeps must be a positive integer, got {self.substeps!r}")
-        if self.max_steps < 1:
-            raise ValueError(f"episode_length_s = {self.episode_length_s} is shorter than one control step ({self.dt_s} s)")
-        for pair in self.command_schedule:
-            if len(pair) != 2 or not all(isinstance(v, int | float) and math.isfinite(v) for v in pair):
-                raise ValueError(f"command_schedule entries must be finite (t_s, theta_deg) pairs, got {pair!r}")
-        self.model_config(gyro_x_m=0.0)  # validates n_bending_modes, sloshing and the convention
-        if self.command == "schedule" and not self.command_schedule:
-            raise ValueError("command = 'schedule' needs command_schedule = ((t_s, theta_deg), ...)")
-        times = [pair[0] for pair in self.command_schedule]
-        if times != sorted(times):
-            raise ValueError(f"command_schedule times must increase, got {times}")
-        sigma_w_for(self.turbulence)
-
-    @property
-    def dt_s(self) -> float:
-        return 1.0 / self.control_rate_hz
-
-    @property
-    def max_steps(self) -> int:
-        return round(self.episode_length_s * self.control_rate_hz)
-
-    def model_config(self, gyro_x_m: float) -> ModelConfig:
-        """The plant's ModelConfig; ``gyro_x_m`` is the vehicle file's gyro station, used
-        unless the ``x_gyro_m`` option overrides it (``vehicle.Vehicle.gyro_x_m``)."""
-        station = gyro_x_m if self.x_gyro_m is None else self.x_gyro_m
-        return ModelConfig(
-            n_bending_modes=self.n_bending_modes,
-            sloshing=self.sloshing,
-            servo=True,
-            structural_damping_ratio=self.structural_damping_ratio,
-            x_gyro_m=station if self.sensor == "gyro" else None,
-            convention=self.convention,
-        )
-
-
-def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:
-    if value not in choices:
-        raise ValueError(f"{name} = {value!r}; choose one of {choices}")
-
-
-def make_config(preset: str | None = None, **options: Any) -> EnvConfig:
-    """EnvConfig from an optional preset plus options; unknown option names raise."""
-    known = set(EnvConfig.__dataclass_fields__)
-    unknown = sorted(set(options) - known)
-    if unknown:
-        raise ValueError(f"unknown option(s) {unknown}; known options: {sorted(known)}")
-    values: dict[str, Any] = {}
-    if preset is not None:
-        preset_options = presets()  # read at each call: scenarios registered later count
-        if preset not in preset_options:
-            raise ValueError(f"preset = {preset!r}; choose one of {sorted(preset_options)}")
-        values.update(preset_options[preset])
-    values.update(options)
-    return EnvConfig(**values)
-
-
-# Relative half-widths of the model dispersions at dispersion = 1 (uniform draws). Bending
-# stiffness enters through Young's moduli (frequencies move by about half the percentage).
-DISPERSION_RANGES = {
-    "dynamic_pressure": 0.20,
-    "thrust": 0.10,
-    "normal_force_slope": 0.10,
-    "pitch_moment_slope": 0.20,
-    "youngs_modulus": 0.20,
-    "servo_natural_frequency": 0.10,
-    "structural_damping_log2": 1.0,  # zeta_s times 2^U(-1, 1)
-}
-
-
-def dispersed_vehicle(vehicle: Vehicle, scale: float, rng: np.random.Generator) -> Vehicle:
-    """A copy of ``vehicle`` with flight-point, aerodynamic, structural and servo dispersions."""
-
-    def factor(key: str) -> float:
-        return 1.0 + scale * DISPERSION_RANGES[key] * rng.uniform(-1.0, 1.0)
-
-    flight = replace(
-        vehicle.flight,
-        dynamic_pressure_pa=vehicle.flight.dynamic_pressure_pa * factor("dynamic_pressure"),
-        thrust_n=vehicle.flight.thrust_n * factor("thrust"),
-    )
-    aero = replace(
-        vehicle.aero,
-        normal_force_slope_per_rad=vehicle.aero.normal_force_slope_per_rad * factor("normal_force_slope"),
-        pitch_moment_slope_per_rad=vehicle.aero.pitch_moment_slope_per_rad * factor("pitch_moment_slope"),
-    )
-    stiffness = factor("youngs_modulus")
-    materials = {
-        section.material.name: replace(section.material, youngs_modulus_pa=section.material.youngs_modulus_pa * stiffness)
-        for section in vehicle.sections
-    }
-    sections = tuple(replace(section, material=materials[section.material.name]) for section in vehicle.sections)
-    tanks = {section.name: section for section in sections}
-    propellants = tuple(replace(p, tank=tanks[p.tank.name]) for p in vehicle.propellants)
-    servo_omega = vehicle.engine.servo_natural_frequency_rad_s * factor("servo_natural_frequency")
-    engine = replace(vehicle.engine, servo_natural_frequency_rad_s=servo_omega)
-    octaves = scale * DISPERSION_RANGES["structural_damping_log2"] * rng.uniform(-1.0, 1.0)
-    return replace(
-        vehicle,
-        flight=flight,
-        aero=aero,
-        sections=sections,
-        propellants=propellants,
-        engine=engine,
-        structural_damping_ratio=vehicle.structural_damping_ratio * 2.0**octaves,
-    )
-
-
-@dataclass(frozen=True)
-class _Member:
-    """One model of the dispersion pool with its discretisation and loads."""
-
-    model: LinearModel
-    simulator: DiscreteLauncher
-    loads: LoadModel
-    gimbal_rotation: FloatArray  # (n_modes,) section rotation at the gimbal per unit eta (the model's convention)
-
-
-@functools.lru_cache(maxsize=256)
-def _build_member(vehicle: Vehicle, model_config: ModelConfig, dt_s: float, limits: ActuatorLimits, substeps: int) -> _Member:
-    """Model, discretisation and loads of one vehicle; cached, since cores of one scenario
-    set (e.g. differing only in turbulence) share them and they are read-only."""
-    model = build_linear_model(model_config, vehicle)
-    loads = LoadModel.for_model(model)
-    outputs = np.vstack([model.C, loads.state_matrix(model.n_states)])
-    simulator = DiscreteLauncher(model, dt_s, limits, substeps, outputs)
-    sigma_gimbal = model.modes.sigma(vehicle.engine.gimbal_x_m)[0] if model.modes.n_modes else np.zeros(0)
-    return _Member(model, simulator, loads, model.config.signs.rotation * sigma_gimbal)
-
-
-def peak_station_columns(loads: Sequence[LoadModel]) -> tuple[np.ndarray, int]:
-    """Columns of each member's ``stacked`` the compiled step evaluates: its peak stations
-    (``loads.peak_stations``), deflection then moment, each list padded to the longest of
-    the pool by repeating its last station (a repeat leaves a maximum unchanged).
-    Returns the (n_members, n_columns) indices and the number of deflection columns."""
-    n_deflection = max(model.deflection_peak_stations.size for model in loads)
-    n_moment = max(model.moment_peak_stations.size for model in loads)
-
-    def padded(stations: np.ndarray, size: int) -> np.ndarray:
-        return np.concatenate([stations, np.full(size - stations.size, stations[-1])])
-
-    columns = [
-        np.concatenate([padded(model.deflection_peak_stations, n_deflection), padded(model.moment_peak_stations, n_moment)])
-        for model in loads
-    ]
-    return np.stack(columns), n_deflection
 
 
 @dataclass(frozen=True)
@@ -379,15 +125,11 @@ class LauncherCore:
         self.config = config
         self.n_envs = n_envs
         # The command schedule flat, (t_0 s, theta_0 rad, t_1, theta_1, ...) (task.scheduled_command_rad).
-        self.schedule = np.array([(t_s, math.radians(deg)) for t_s, deg in config.command_schedule], dtype=float).reshape(-1)
-        self.vehicle = vehicle if vehicle is not None else load_vehicle(config.vehicle_file)
-        engine = self.vehicle.engine
-        self.limits = ActuatorLimits(
-            math.radians(config.max_deflection_deg) if config.max_deflection_deg is not None else engine.max_deflection_rad,
-            math.radians(config.max_rate_deg_s) if config.max_rate_deg_s is not None else engine.max_deflection_rate_rad_s,
-        )
+        self.schedule = np.array([(t_s, math.radians(deg)) for t_s, deg in config.task.command_schedule], dtype=float).reshape(-1)
+        self.vehicle = vehicle if vehicle is not None else load_vehicle(config.plant.vehicle_file)
+        self.limits = actuator_limits(self.vehicle, config.plant)
         self.action_scale_rad = self.limits.max_deflection_rad
-        self.members = self._build_members()
+        self.members = build_members(self.vehicle, config.plant, self.limits)
         self.model: LinearModel = self.members[0].model
         self.simulator, self.loads = self.members[0].simulator, self.members[0].loads
         self.sensor_t = self.model.C.T.copy()
@@ -408,7 +150,9 @@ class LauncherCore:
 
     @property
     def control_settings(self) -> ControlSettings:
-        return ControlSettings(self.action_scale_rad, self.limits.max_rate_rad_s, self.config.dt_s, self.model.config.x_gyro_m)
+        return ControlSettings(
+            self.action_scale_rad, self.limits.max_rate_rad_s, self.config.plant.dt_s, self.model.config.x_gyro_m
+        )
 
     _STATE_VIEWS = (
         "x",
@@ -461,43 +205,36 @@ class LauncherCore:
             self.model.n_states,
             loads.eta_columns.size,
             self.kernel_data.layout[packing.LOADS, 2],  # the peak stations (peak_station_columns)
-            self.config.substeps,
+            self.config.plant.substeps,
         )
 
     def _kernel_data(self) -> KernelData:
-        config, weights, gust = self.config, self.config.reward, self.gust_model
+        config, weights, gust = self.config, self.config.task.reward, self.gust_model
         columns, n_deflection = peak_station_columns([member.loads for member in self.members])
         member_matrices = [
             member_fields(member.simulator, member.loads.stacked[:, stations], member.loads.engine_inertia_kg_m2)
             for member, stations in zip(self.members, columns, strict=True)
         ]
-        settings = {
+        settings: dict[int, float] = {
             packing.ACTION_SCALE_RAD: self.action_scale_rad,
             packing.MAX_DEFLECTION_RAD: self.limits.max_deflection_rad,
             packing.MAX_RATE_RAD_S: self.limits.max_rate_rad_s,
-            packing.DT_S: config.dt_s,
-            packing.SUBSTEPS: config.substeps,
+            packing.DT_S: config.plant.dt_s,
+            packing.SUBSTEPS: config.plant.substeps,
             packing.VELOCITY_M_S: self.vehicle.flight.velocity_m_s,
-            packing.DIVERGENCE_RAD: math.radians(config.divergence_deg),
-            packing.SENSOR_NOISE_RAD: config.sensor_noise_rad,
-            packing.SENSOR_BIAS_RAD: config.sensor_bias_rad,
+            packing.DIVERGENCE_RAD: math.radians(config.task.divergence_deg),
+            packing.SENSOR_NOISE_RAD: config.plant.sensor_noise_rad,
+            packing.SENSOR_BIAS_RAD: config.plant.sensor_bias_rad,
             packing.MAX_STEPS: config.max_steps,
-            packing.FULL_OBSERVATION: float(config.observation == "full"),
-            packing.USE_SCHEDULE: float(config.command == "schedule"),
+            packing.FULL_OBSERVATION: float(config.task.observation == "full"),
+            packing.USE_SCHEDULE: float(config.task.command == "schedule"),
             packing.N_DEFLECTION_STATIONS: n_deflection,
-            packing.W_TRACKING: weights.tracking,
-            packing.W_EFFORT: weights.effort,
-            packing.W_RATE: weights.rate,
-            packing.W_LOAD: weights.load,
-            packing.W_ACTUATOR: weights.actuator,
             packing.TERMINATION_PENALTY: weights.termination_penalty,
-            packing.ERROR_REFERENCE_RAD: weights.error_reference_rad,
-            packing.LOAD_FRACTION_REFERENCE: weights.load_fraction_reference,
-            packing.ACTUATOR_MOMENT_REFERENCE_N_M: weights.actuator_moment_reference_n_m,
-            packing.RANDOM_STEP: float(config.command == "random_step"),
-            packing.RANDOM_STEP_MAX_DEG: config.random_step_max_deg,
-            packing.RANDOM_ONSET_MAX_S: config.random_onset_max_s,
-            packing.PITCH_COMMAND_RAD: math.radians(config.pitch_command_deg),
+            packing.RANDOM_STEP: float(config.task.command == "random_step"),
+            packing.RANDOM_STEP_MAX_DEG: config.task.random_step_max_deg,
+            packing.RANDOM_ONSET_MAX_S: config.task.random_onset_max_s,
+            packing.PITCH_COMMAND_RAD: math.radians(config.task.pitch_command_deg),
+            **{packing.COST_WEIGHTS + k: value for k, value in enumerate(weights.cost_weights)},
         }
         schedule = self.schedule.reshape(-1, 2)
         expected_eta = eta_states(True, self.loads.eta_columns.size)
@@ -517,22 +254,12 @@ class LauncherCore:
             schedule,
         )
 
-    def _build_members(self) -> list[_Member]:
-        """Member 0 is the nominal model; with dispersion > 0, pool - 1 dispersed ones follow."""
-        config = self.config
-        vehicles = [self.vehicle]
-        if config.dispersion > 0.0:
-            rng = np.random.default_rng(config.dispersion_seed)
-            vehicles += [dispersed_vehicle(self.vehicle, config.dispersion, rng) for _ in range(config.dispersion_pool - 1)]
-        model_config = config.model_config(self.vehicle.gyro_x_m)
-        return [_build_member(vehicle, model_config, config.dt_s, self.limits, config.substeps) for vehicle in vehicles]
-
     # ------------------------------------------------------------------ turbulence
     def _setup_turbulence(self) -> None:
-        sigma_w = sigma_w_for(self.config.turbulence)
+        sigma_w = sigma_w_for(self.config.plant.turbulence)
         self.sigma_w_m_s = sigma_w
         dryden = DrydenVertical(sigma_w_m_s=max(sigma_w, 1e-12), airspeed_m_s=self.vehicle.flight.velocity_m_s)
-        discrete = dryden.discretize(self.config.dt_s)
+        discrete = dryden.discretize(self.config.plant.dt_s)
         # The one discrete Dryden filter of this batch: the numpy step propagates it, the compiled
         # step gets its matrices packed (``_kernel_data``).
         self.gust_model = discrete if sigma_w > 0 else discrete.silenced()
@@ -557,15 +284,15 @@ class LauncherCore:
         self.step_count[rows] = 0
         self.previous_action[rows] = 0.0
         self.limit_time_s[rows] = 0.0
-        if config.command == "random_step":
+        if config.task.command == "random_step":
             amplitude_draw = uniforms(streams)
             onset_draw = uniforms(streams)
             amplitude_rad, onset_s = task.random_step(
-                amplitude_draw, onset_draw, config.random_step_max_deg, config.random_onset_max_s
+                amplitude_draw, onset_draw, config.task.random_step_max_deg, config.task.random_onset_max_s
             )
             self.amplitude_rad[rows], self.onset_s[rows] = amplitude_rad, onset_s
         else:
-            self.amplitude_rad[rows] = math.radians(config.pitch_command_deg)
+            self.amplitude_rad[rows] = math.radians(config.task.pitch_command_deg)
             self.onset_s[rows] = 0.0
         standard = np.column_stack([standard_normals(streams), standard_normals(streams)])
         self.gust[rows] = standard @ self.gust_model.stationary_factor.T  # stationary Dryden state
@@ -587,10 +314,10 @@ class LauncherCore:
 
     # ------------------------------------------------------------------ signals
     def time_s(self, rows: Any = ALL_ROWS) -> FloatArray:
-        return self.step_count[rows].astype(np.float64) * self.config.dt_s
+        return self.step_count[rows].astype(np.float64) * self.config.plant.dt_s
 
     def command_rad(self, time_s: FloatArray, rows: Any = ALL_ROWS) -> FloatArray:
-        if self.config.command == "schedule":
+        if self.config.task.command == "schedule":
             return task.scheduled_command_rad(time_s, self.schedule)
         return task.step_command_rad(time_s, self.onset_s[rows], self.amplitude_rad[rows])
 
@@ -608,13 +335,13 @@ class LauncherCore:
         """This step's standard normals (n_env, 3) from each env's stream, as the compiled step
         draws them: 2 for the turbulence, then 1 for the sensors (drawn only with sensor noise)."""
         gust_0, gust_1 = standard_normals(self.streams), standard_normals(self.streams)
-        sensor = standard_normals(self.streams) if self.config.sensor_noise_rad > 0.0 else np.zeros(self.n_envs)
+        sensor = standard_normals(self.streams) if self.config.plant.sensor_noise_rad > 0.0 else np.zeros(self.n_envs)
         return np.column_stack([gust_0, gust_1, sensor])
 
     def measurements(self, sensor_noise: FloatArray, exact: FloatArray | None = None, rows: Any = ALL_ROWS) -> FloatArray:
         """(theta_meas, q_meas), shape (n_rows, 2), with optional noise and bias on both."""
         exact = self.x[rows] @ self.sensor_t if exact is None else exact
-        return task.measured(exact, self.config.sensor_bias_rad, self.config.sensor_noise_rad, sensor_noise[:, None])
+        return task.measured(exact, self.config.plant.sensor_bias_rad, self.config.plant.sensor_noise_rad, sensor_noise[:, None])
 
     # ------------------------------------------------------------------ step
     def step(self, action: FloatArray, resetting: np.ndarray | None = None) -> StepResult:
@@ -683,13 +410,15 @@ class LauncherCore:
         self._patch_member_qbar(loads, alpha_turb_next)
         error = command - self.x[:, THETA]
         load_fraction, engine_moment_n_m = loads["load_fraction"], loads["engine_moment_n_m"]
-        cost = task.step_cost(error, clipped, self.previous_action, load_fraction, engine_moment_n_m, config.reward.cost_weights)
+        cost = task.step_cost(
+            error, clipped, self.previous_action, load_fraction, engine_moment_n_m, config.task.reward.cost_weights
+        )
         finite = np.isfinite(self.x).all(axis=1)
-        divergence_rad = math.radians(config.divergence_deg)
+        divergence_rad = math.radians(config.task.divergence_deg)
         terminated, truncated, broke_up = task.episode_end(
             finite, error, divergence_rad, load_fraction, self.step_count, config.max_steps
         )
-        reward = task.reward(cost, terminated, config.reward.termination_penalty)
+        reward = task.reward(cost, terminated, config.task.reward.termination_penalty)
         self.previous_action[:] = clipped
         measured = self.measurements(noise[:, 2], outputs[:, :N_SENSOR_OUTPUTS])
         signals = self.signals(measured, command, eps_cmd, alpha_turb, loads, report)
@@ -710,11 +439,17 @@ class LauncherCore:
         return x_next, outputs, StepReport(deflection_time, rate_time)
 
     def observation(self, measured: FloatArray, command: FloatArray, rows: Any = ALL_ROWS) -> FloatArray:
-        if self.config.observation == "sensed":
+        if self.config.task.observation == "sensed":
             theta_meas, q_meas = measured[:, THETA_MEAS_OUTPUT], measured[:, Q_MEAS_OUTPUT]
             columns = list(task.sensed_observation(command, theta_meas, q_meas, self.previous_action[rows]))
         else:
-            columns = [*self.x[rows].T, *self.gust[rows].T, command, self.previous_action[rows]]
+            tail = {
+                FullObservationTail.GUST_STATE_1: self.gust[rows, 0],
+                FullObservationTail.GUST_STATE_2: self.gust[rows, 1],
+                FullObservationTail.THETA_CMD_RAD: command,
+                FullObservationTail.PREVIOUS_ACTION: self.previous_action[rows],
+            }
+            columns = [*self.x[rows].T, *(tail[entry] for entry in FullObservationTail)]
         return np.stack(columns, axis=1).astype(np.float32)
 
     def initial_observation(self, rows: Any = ALL_ROWS) -> FloatArray:
@@ -791,7 +526,7 @@ class LauncherCore:
 
     def observation_bounds(self) -> np.ndarray:
         """Symmetric bounds of the observation; episodes end (divergence) well inside them."""
-        if self.config.observation == "sensed":
+        if self.config.task.observation == "sensed":
             bounds = {
                 SensedObservation.THETA_ERROR_RAD: math.pi,
                 SensedObservation.Q_MEAS_RAD_S: 20.0,
@@ -803,14 +538,14 @@ class LauncherCore:
 
     @property
     def observation_size(self) -> int:
-        if self.config.observation == "sensed":
+        if self.config.task.observation == "sensed":
             return len(SensedObservation)
-        return self.model.n_states + 2 + 2
+        return self.model.n_states + len(FullObservationTail)
 
     def observation_names(self) -> tuple[str, ...]:
-        if self.config.observation == "sensed":
+        if self.config.task.observation == "sensed":
             return SENSED_OBSERVATION_NAMES
-        return (*self.model.state_names, "gust_state_1", "gust_state_2", "theta_cmd_rad", "previous_action")
+        return (*self.model.state_names, *FULL_OBSERVATION_TAIL_NAMES)
 
 
-__all__ = ["ControlSettings", "EnvConfig", "LauncherCore", "RewardWeights", "make_config"]
+__all__ = ["ControlSettings", "EnvConfig", "LauncherCore", "PlantConfig", "RewardWeights", "TaskConfig", "make_config"]

@@ -53,6 +53,7 @@ from flexlaunch_env.model.layout import (
     SERVO_STATES,
     THETA,
     FloatArray,
+    FullObservationTail,
     Output,
     Q,
     SensedObservation,
@@ -61,11 +62,10 @@ from flexlaunch_env.sim import packing, task
 from flexlaunch_env.sim.noise import INV_2_53, MAGNITUDE_MASK, STATE_WORDS, ZIGGURAT_INV_R, ZIGGURAT_LAYERS, ZIGGURAT_R
 from flexlaunch_env.sim.packing import (
     ACTION_SCALE_RAD,
-    ACTUATOR_MOMENT_REFERENCE_N_M,
     AMPLITUDE_COLUMN,
+    COST_WEIGHTS,
     DIVERGENCE_RAD,
     DT_S,
-    ERROR_REFERENCE_RAD,
     FULL_OBSERVATION,
     GUST_COLUMN,
     GUST_NOISE_T,
@@ -76,7 +76,6 @@ from flexlaunch_env.sim.packing import (
     LIMITED_GAMMA_T,
     LIMITED_PHI_T,
     LIMITED_SERVO_T,
-    LOAD_FRACTION_REFERENCE,
     LOADS,
     MAX_DEFLECTION_RAD,
     MAX_RATE_RAD_S,
@@ -84,6 +83,7 @@ from flexlaunch_env.sim.packing import (
     MAX_THREADS,
     MEMBER,
     MEMBER_SCALARS,
+    N_COST_WEIGHTS,
     N_DEFLECTION_STATIONS,
     N_EXTRA_COLUMNS,
     ONSET_COLUMN,
@@ -108,11 +108,6 @@ from flexlaunch_env.sim.packing import (
     USE_SCHEDULE,
     VEHICLE_STEP_T,
     VELOCITY_M_S,
-    W_ACTUATOR,
-    W_EFFORT,
-    W_LOAD,
-    W_RATE,
-    W_TRACKING,
     ZIGGURAT_F,
     ZIGGURAT_K,
     ZIGGURAT_W,
@@ -123,6 +118,8 @@ from flexlaunch_env.sim.packing import (
 
 if SERVO_STATES != (EPS_DDOT, EPS_DDOT + 1, EPS_DDOT + 2):  # the scratch and write-back loops rely on it
     raise ImportError("kernel.py expects the servo states (eps_ddot, eps_dot, eps) consecutive in the state vector")
+if N_SERVO_STATES != 3:  # _servo_substep and _limited_step carry the servo as three scalars
+    raise ImportError("kernel.py is written for the 3rd-order servo of Eq. [15] (eps_ddot, eps_dot, eps)")
 # The output row (n_env, len(Output)) is written by the names of layout.Output; a sensed
 # observation has the entries of layout.SensedObservation, in task.sensed_observation's order.
 N_SENSED = len(SensedObservation)
@@ -149,6 +146,8 @@ _step_cost = numba.njit(inline="always")(task.step_cost)
 _reward = numba.njit(inline="always")(task.reward)
 _episode_end = numba.njit(inline="always")(task.episode_end)
 _sensed_observation = numba.njit(inline="always")(task.sensed_observation)
+# The scratch block's layout (packing.py), the same function that sizes the workspace.
+_scratch_offsets = numba.njit(inline="always")(packing.scratch_offsets)
 
 # a * b + c as one rounding (fma) in the step and the resets: 6 % faster. Every path (one env
 # or a batch, a reset or an autoreset) fuses alike, so batches stay bit-identical to single
@@ -406,7 +405,7 @@ def _limited_step(
             continue
         s0, s1, s2 = work[servo0, c], work[servo0 + 1, c], work[servo0 + 2, c]
         for j in range(n_sub):
-            h = history + 3 * j
+            h = history + N_SERVO_STATES * j
             work[h, c], work[h + 1, c], work[h + 2, c] = s0, s1, s2
             s0, s1, s2, on_deflection, on_rate = _servo_substep(member_params, m, layout, (s0, s1, s2), work[inputs, c], limits)
             work[limit_time, c] += sub_dt_s if on_deflection else 0.0
@@ -415,6 +414,34 @@ def _limited_step(
     _accumulate(member_params, m, layout, LIMITED_PHI_T, work, flat, 0, limited, True)
     _accumulate(member_params, m, layout, LIMITED_SERVO_T, work, flat, history, limited)
     _accumulate(member_params, m, layout, LIMITED_GAMMA_T, work, flat, inputs, limited)
+
+
+@numba.njit(cache=True, inline="always")
+def _write_observation(
+    shared: FloatArray,
+    floats: FloatArray,
+    row: int,
+    command: float,
+    theta_meas: float,
+    q_meas: float,
+    previous_action: float,
+    observation: np.ndarray,
+) -> None:
+    """Env ``row``'s observation, as ``LauncherCore.observation``: the sensed entries
+    (``task.sensed_observation``), or the full one (states, then ``layout.FullObservationTail``)."""
+    if shared[FULL_OBSERVATION] > 0.0:
+        n_states = floats.shape[1] - N_EXTRA_COLUMNS
+        for k in range(n_states):
+            observation[row, k] = floats[row, k]
+        tail = observation[row, n_states:]
+        tail[FullObservationTail.GUST_STATE_1] = floats[row, n_states + GUST_COLUMN]
+        tail[FullObservationTail.GUST_STATE_2] = floats[row, n_states + GUST_COLUMN + 1]
+        tail[FullObservationTail.THETA_CMD_RAD] = command
+        tail[FullObservationTail.PREVIOUS_ACTION] = previous_action
+    else:
+        sensed = _sensed_observation(command, theta_meas, q_meas, previous_action)
+        for k in range(N_SENSED):
+            observation[row, k] = sensed[k]
 
 
 @numba.njit(cache=True, fastmath=FUSED_MULTIPLY_ADD)
@@ -448,28 +475,12 @@ def _advance_chunk(
     n_v = n_states - N_SERVO_STATES
     n_eta, n_stations = layout[LOADS, 1], layout[LOADS, 2]
     n_defl = int(shared[N_DEFLECTION_STATIONS])
-    # Scratch rows: vehicle states | servo states | inputs u | servo history | new vehicle
-    # states, new servo (together the new state, vehicle first) | measured | limit times |
-    # eta | stations | peaks | vehicle states after a limited step | servo prediction | flag |
-    # normals | their bookkeeping.
-    vehicle = 0
-    servo0 = vehicle + n_v
-    inputs = servo0 + 3  # right after servo0: rows servo0 .. servo0 + 3 are (servo, eps_cmd)
-    history = inputs + 2
-    new = history + 3 * n_sub
-    servo = new + n_v
-    measured = servo + 3
-    limit_time = measured + 2
-    eta = limit_time + 2
-    stations = eta + n_eta
-    peaks = stations + n_stations
-    limited = peaks + 2
-    prediction = limited + n_v
-    flag = prediction + 2 * n_sub
-    draws = flag + 1  # this step's standard normals: two for the turbulence, one for the sensors
-    pending = draws + 3  # two rows of _draw_normals' bookkeeping
-    flat = scratch[: (pending + 2) * width]
-    work = flat.reshape((pending + 2, width))
+    (
+        vehicle, servo0, inputs, history, new, servo, measured, limit_time, eta, stations, peaks, limited, prediction,
+        flag, draws, pending, n_rows,
+    ) = _scratch_offsets(n_states, n_eta, n_stations, n_sub)  # fmt: skip
+    flat = scratch[: n_rows * width]
+    work = flat.reshape((n_rows, width))
 
     # Gather states and inputs u = (eps_cmd, alpha_turb); zero the accumulators.
     g_col = n_states + GUST_COLUMN
@@ -529,6 +540,7 @@ def _advance_chunk(
         _update_peak(work, peaks if k < n_defl else peaks + 1, stations + k)
 
     # Per env: turbulence, clock, reward, episode end, observation, outputs.
+    weights = shared[COST_WEIGHTS : COST_WEIGHTS + N_COST_WEIGHTS]  # RewardWeights.cost_weights
     scalars = layout[MEMBER_SCALARS, 0]
     qbar_pa, engine_inertia_kg_m2 = member_params[m, scalars], member_params[m, scalars + 1]
     # The step's normals from copies of the chunk's streams (written back below, except for
@@ -582,16 +594,6 @@ def _advance_chunk(
         action = min(max(actions[row], -1.0), 1.0)
         error = command - theta
         previous_action = floats[row, n_states + PREVIOUS_ACTION_COLUMN]
-        weights = (
-            shared[W_TRACKING],
-            shared[W_EFFORT],
-            shared[W_RATE],
-            shared[W_LOAD],
-            shared[W_ACTUATOR],
-            shared[ERROR_REFERENCE_RAD],
-            shared[LOAD_FRACTION_REFERENCE],
-            shared[ACTUATOR_MOMENT_REFERENCE_N_M],
-        )
         cost = _step_cost(error, action, previous_action, load_fraction, engine_moment_n_m, weights)
         nan_if_not_finite = 0.0
         for k in range(n_states):
@@ -605,17 +607,7 @@ def _advance_chunk(
 
         theta_meas = _measured(work[measured, c], shared[SENSOR_BIAS_RAD], shared[SENSOR_NOISE_RAD], sensor_draw)
         q_meas = _measured(work[measured + 1, c], shared[SENSOR_BIAS_RAD], shared[SENSOR_NOISE_RAD], sensor_draw)
-        if shared[FULL_OBSERVATION] > 0.0:
-            for k in range(n_states):
-                observation[row, k] = floats[row, k]
-            observation[row, n_states] = floats[row, g_col]
-            observation[row, n_states + 1] = floats[row, g_col + 1]
-            observation[row, n_states + 2] = command
-            observation[row, n_states + 3] = action
-        else:
-            sensed = _sensed_observation(command, theta_meas, q_meas, action)
-            for k in range(N_SENSED):
-                observation[row, k] = sensed[k]
+        _write_observation(shared, floats, row, command, theta_meas, q_meas, action, observation)
 
         deflection_time, rate_time = work[limit_time, c], work[limit_time + 1, c]
         # The output row, in OUTPUT_NAMES order (one store each: a tuple indexed in a loop would branch).
@@ -778,17 +770,7 @@ def _write_reset_row(
     out[row, Output.ALPHA_TURB_RAD] = alpha_turb
     out[row, Output.GUST_M_S] = gust_m_s
     out[row, Output.QBAR_ALPHA_PA_RAD] = member_params[ints[row, MEMBER], layout[MEMBER_SCALARS, 0]] * alpha_turb
-    if shared[FULL_OBSERVATION] > 0.0:
-        for k in range(n_states):
-            observation[row, k] = 0.0
-        observation[row, n_states] = floats[row, g_col]
-        observation[row, n_states + 1] = floats[row, g_col + 1]
-        observation[row, n_states + 2] = command
-        observation[row, n_states + 3] = 0.0
-    else:
-        sensed = _sensed_observation(command, bias, bias, 0.0)
-        for k in range(N_SENSED):
-            observation[row, k] = sensed[k]
+    _write_observation(shared, floats, row, command, bias, bias, 0.0, observation)  # the reset states are zero
 
 
 @numba.njit(cache=True, fastmath=FUSED_MULTIPLY_ADD)
@@ -847,8 +829,10 @@ def baked_constants() -> dict[str, object]:
         "layout.FIRST_MODAL_STATE": FIRST_MODAL_STATE,
         "layout.Output": tuple((column.name, int(column)) for column in Output),
         "layout.SensedObservation": tuple((entry.name, int(entry)) for entry in SensedObservation),  # N_SENSED
+        "layout.FullObservationTail": tuple((entry.name, int(entry)) for entry in FullObservationTail),
         "task.py": hashlib.sha256(inspect.getsource(task).encode()).hexdigest(),
-        "packing.py": tuple(  # every index name, by value (some derive from noise.py's tables)
+        "packing.scratch_offsets": hashlib.sha256(inspect.getsource(packing.scratch_offsets).encode()).hexdigest(),
+        "packing.py": tuple(  # every index name, by value (some derive from noise.py's tables and layout.py)
             (name, value) for name, value in sorted(vars(packing).items()) if name.isupper() and isinstance(value, int)
         ),
     }

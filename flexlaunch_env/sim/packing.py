@@ -17,11 +17,13 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from flexlaunch_env.model.layout import N_SERVO_STATES, SERVO_STATES, FloatArray
+from flexlaunch_env.model.layout import N_SENSOR_OUTPUTS, N_SERVO_STATES, SERVO_STATES, FloatArray
+from flexlaunch_env.sim.config import RewardWeights
 from flexlaunch_env.sim.noise import STATE_WORDS, ZIGGURAT, ZIGGURAT_LAYERS
 from flexlaunch_env.sim.simulator import DiscreteLauncher, zoh
 
-# shared (n_shared,): settings, then the Dryden matrices, then the command schedule.
+# shared (n_shared,): settings, then the reward's cost weights, the Dryden matrices, the
+# ziggurat tables and the command schedule.
 (
     ACTION_SCALE_RAD,
     MAX_DEFLECTION_RAD,
@@ -36,21 +38,15 @@ from flexlaunch_env.sim.simulator import DiscreteLauncher, zoh
     FULL_OBSERVATION,
     USE_SCHEDULE,
     N_DEFLECTION_STATIONS,
-    W_TRACKING,
-    W_EFFORT,
-    W_RATE,
-    W_LOAD,
-    W_ACTUATOR,
     TERMINATION_PENALTY,
-    ERROR_REFERENCE_RAD,
-    LOAD_FRACTION_REFERENCE,
-    ACTUATOR_MOMENT_REFERENCE_N_M,
     RANDOM_STEP,  # 1: a reset draws the step's amplitude and onset
     RANDOM_STEP_MAX_DEG,
     RANDOM_ONSET_MAX_S,
     PITCH_COMMAND_RAD,
-    GUST_TRANSITION_T,  # (2, 2) Dryden transition, transposed
-) = range(27)
+    COST_WEIGHTS,  # (N_COST_WEIGHTS,) RewardWeights.cost_weights, task.step_cost's order
+) = range(19)
+N_COST_WEIGHTS = len(RewardWeights.cost_fields())
+GUST_TRANSITION_T = COST_WEIGHTS + N_COST_WEIGHTS  # (2, 2) Dryden transition, transposed
 GUST_NOISE_T = GUST_TRANSITION_T + 4  # (2, 2)
 GUST_OUTPUT = GUST_NOISE_T + 4  # (2,) w (m/s) from the Dryden state
 GUST_STATIONARY = GUST_OUTPUT + 2  # (2, 2) a factor of the stationary covariance (reset draws)
@@ -115,7 +111,7 @@ def member_fields(simulator: DiscreteLauncher, loads_matrix: FloatArray, engine_
         LIMITED_SERVO_T: limited_servo.T,
         LIMITED_GAMMA_T: limited_gamma.T,
         SENSOR_T: model.C[:, vehicle + servo].T,  # rows in scratch order: vehicle states, then servo
-        LOADS: loads_matrix,  # (n_eta, n_stations): the peak stations (core.peak_station_columns)
+        LOADS: loads_matrix,  # (n_eta, n_stations): the peak stations (plant.peak_station_columns)
         MEMBER_SCALARS: np.array([[model.vehicle.flight.dynamic_pressure_pa, engine_inertia_kg_m2]]),
         SERVO_PREDICTION: simulator.servo_prediction,  # the unstopped servo at the sub-step ends
     }
@@ -162,10 +158,51 @@ def max_chunks(n_envs: int, n_members: int) -> int:
     return n_envs // ROWS_PER_CHUNK + n_members
 
 
-def scratch_rows(n_states: int, n_eta: int, n_stations: int, substeps: int) -> int:
-    """Rows of a chunk's scratch block (see ``_advance_chunk``); one column per env."""
+N_INPUTS = 2  # u = (eps_cmd, alpha_turb)
+N_LIMIT_TIMES = 2  # (time on the deflection limit, on the rate limit)
+N_PEAKS = 2  # (peak deflection, peak load fraction)
+N_DRAWS = 3  # a step's standard normals: two for the turbulence, one for the sensors
+N_PENDING = 2  # _draw_normals' bookkeeping (layer, magnitude of a missed word)
+
+
+def scratch_offsets(n_states: int, n_eta: int, n_stations: int, substeps: int) -> tuple[int, ...]:
+    """First rows of the parts of a chunk's scratch block, one column per env (``kernel._advance_chunk``):
+
+    vehicle states | servo states | inputs u | servo history (per sub-step) | new vehicle states |
+    new servo states | measured (theta, q) | limit times | eta | stations | peaks | vehicle
+    states after a limited step | servo prediction (eps_dot, eps per sub-step) | flag | normals |
+    their bookkeeping; the last entry is the block's row count.
+
+    The servo rows follow the vehicle rows and the inputs the servo rows, in the old and the new
+    state alike, so one product covers (vehicle, servo, u). Plain arithmetic: the compiled step
+    calls it too, so the layout is written here only."""
     n_v = n_states - N_SERVO_STATES
-    return n_v + 3 + 2 + 3 * substeps + n_v + 3 + 2 + 2 + n_eta + n_stations + 2 + n_v + 2 * substeps + 1 + 3 + 2
+    vehicle = 0
+    servo0 = vehicle + n_v
+    inputs = servo0 + N_SERVO_STATES
+    history = inputs + N_INPUTS
+    new = history + N_SERVO_STATES * substeps
+    servo = new + n_v
+    measured = servo + N_SERVO_STATES
+    limit_time = measured + N_SENSOR_OUTPUTS
+    eta = limit_time + N_LIMIT_TIMES
+    stations = eta + n_eta
+    peaks = stations + n_stations
+    limited = peaks + N_PEAKS
+    prediction = limited + n_v
+    flag = prediction + 2 * substeps
+    draws = flag + 1
+    pending = draws + N_DRAWS
+    rows = pending + N_PENDING
+    return (
+        vehicle, servo0, inputs, history, new, servo, measured, limit_time, eta, stations, peaks, limited, prediction,
+        flag, draws, pending, rows,
+    )  # fmt: skip
+
+
+def scratch_rows(n_states: int, n_eta: int, n_stations: int, substeps: int) -> int:
+    """Rows of a chunk's scratch block (``scratch_offsets``)."""
+    return scratch_offsets(n_states, n_eta, n_stations, substeps)[-1]
 
 
 class BatchState(NamedTuple):

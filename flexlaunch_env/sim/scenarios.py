@@ -1,7 +1,7 @@
 """One registry of scenarios: the paper's figure presets, the benchmark matrix, the training mixture.
 
 As dm_control's ``suite.SUITE`` collects every task in one place, ``REGISTRY`` holds every
-named scenario of this project: a name, the env options that make it (``core.EnvConfig``), the
+named scenario of this project: a name, the env options that make it (``config.EnvConfig``), the
 sets it belongs to and the paper figure it stands for. ``gym.make("FlexLaunch-v1", preset=...)``
 takes the ``preset`` set, ``flexlaunch benchmark`` the ``benchmark`` set, ``flexlaunch train``
 draws its mixture from the ``benchmark`` set (``training_mixture``). No gymnasium here.

@@ -52,10 +52,9 @@ def measured(exact: Any, bias_rad: float, noise_rad: float, draw: Any) -> Any:
     return exact + (bias_rad + noise_rad * draw)
 
 
-def step_cost(
-    error_rad: Any, action: Any, previous_action: Any, load_fraction: Any, engine_moment_n_m: Any, weights: tuple
-) -> Any:
-    """The dimensionless cost c of ``core.RewardWeights``; ``weights`` is its ``cost_weights``:
+def step_cost(error_rad: Any, action: Any, previous_action: Any, load_fraction: Any, engine_moment_n_m: Any, weights: Any) -> Any:
+    """The dimensionless cost c of ``config.RewardWeights``; ``weights`` is its ``cost_weights``
+    (a tuple, or the packed block in compiled code):
     (w_track, w_effort, w_rate, w_load, w_actuator, e_ref rad, f_ref, M_ref N m)."""
     w_tracking, w_effort, w_rate, w_load, w_actuator, error_reference, load_reference, moment_reference = weights
     return (

@@ -396,7 +396,7 @@ def headline_stability(vehicle: Vehicle, convention: str = "physical") -> dict[s
 
 def fly_paper_pd(vehicle: Vehicle, seeds: list[int], **options: Any) -> dict[str, FloatArray]:
     """The paper's PD (Kp 2.8, Kd 0.9 s, on the sensed error and rate) flying ``len(seeds)``
-    launchers of one configuration (``core.EnvConfig`` options) with no autoreset. Returns each
+    launchers of one configuration (``config.EnvConfig`` options) with no autoreset. Returns each
     signal as (n_steps, n_seeds)."""
     from flexlaunch_env.sim.core import LauncherCore, make_config
 

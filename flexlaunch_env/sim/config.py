@@ -1,0 +1,254 @@
+"""The env's options in three parts: the plant, the task, and how the batch runs (no gymnasium).
+
+As dm_control separates a Physics from the Task that reads it, an ``EnvConfig`` is a
+``PlantConfig`` (the vehicle and its model, actuator, sensors, turbulence, dispersion, control
+rate), a ``TaskConfig`` (command, episode length, reward, episode end, observation), and the
+backend and rendering settings. Users pass the options flat (``gym.make("FlexLaunch-v1",
+sensor="ideal", episode_length_s=60)``); ``make_config`` sorts each into its part and every
+part validates its own. Each option has exactly one default, here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from flexlaunch_env.model.statespace import ModelConfig
+from flexlaunch_env.sim.scenarios import presets
+from flexlaunch_env.sim.turbulence import sigma_w_for
+
+SENSORS = ("ideal", "gyro")
+OBSERVATIONS = ("sensed", "full")
+COMMAND_KINDS = ("step", "random_step", "schedule")
+BACKENDS = ("compiled", "numpy")
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """r = exp(-c) with the dimensionless cost
+
+        c = w_track (e / e_ref)^2 + w_effort a^2 + w_rate (a - a_prev)^2
+            + w_load (f / f_ref)^2 + w_actuator (M_e / M_ref)^2
+
+    e: pitch error theta_cmd - theta (rad), e_ref = 1 deg; a: normalised swivel command;
+    f: structural load fraction |M| / M_yield, f_ref = 0.1; M_e = I_e eps_ddot, the
+    actuation moment of Fig. 11, M_ref = 10 kN m. The load weight is small on purpose: holding
+    a pitch command at max q needs angle of attack, whose static aerodynamic bending moment
+    (f ~ 0.05 for 2 deg) no controller can avoid; a large weight teaches the agent to refuse
+    the command (seen in training: it held 1 deg of a 2 deg step). The reward lies in (0, 1] per step, so
+    flying on always beats ending the episode (a negative per-step cost would teach an agent
+    to diverge on purpose); on termination ``termination_penalty`` is subtracted once.
+
+    Every field but ``termination_penalty`` is a cost weight or reference: ``cost_weights``
+    passes them, in declaration order, to ``task.step_cost``, which unpacks them in that order;
+    the compiled step reads them as one packed block (``packing.COST_WEIGHTS``). A new cost
+    term is a field here and a term in ``task.step_cost``.
+    """
+
+    tracking: float = 1.0
+    effort: float = 0.01
+    rate: float = 0.1
+    load: float = 0.1
+    actuator: float = 4.0
+    error_reference_rad: float = math.radians(1.0)
+    load_fraction_reference: float = 0.1
+    actuator_moment_reference_n_m: float = 1.0e4
+    termination_penalty: float = 100.0
+
+    def __post_init__(self) -> None:
+        for item in dataclasses.fields(self):
+            value = getattr(self, item.name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
+                raise ValueError(f"reward.{item.name} must be a finite non-negative number, got {value!r}")
+        for name in ("error_reference_rad", "load_fraction_reference", "actuator_moment_reference_n_m"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"reward.{name} must be positive, got {getattr(self, name)!r}")
+
+    @classmethod
+    def cost_fields(cls) -> tuple[str, ...]:
+        """The names of ``cost_weights``, in ``task.step_cost``'s order."""
+        return tuple(item.name for item in dataclasses.fields(cls) if item.name != "termination_penalty")
+
+    @property
+    def cost_weights(self) -> tuple[float, ...]:
+        """The weights and references of ``task.step_cost``, in its order."""
+        return tuple(float(getattr(self, name)) for name in self.cost_fields())
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """The vehicle and how it is modelled, actuated, sensed, disturbed and sampled."""
+
+    n_bending_modes: int = 4
+    sloshing: str = "mechanical"
+    convention: str = "physical"
+    structural_damping_ratio: float | None = None
+    vehicle_file: str | None = None
+    sensor: str = "gyro"
+    x_gyro_m: float | None = None  # None: the vehicle file's sensors.gyro_x_m
+    sensor_noise_rad: float = 0.0
+    sensor_bias_rad: float = 0.0
+    max_deflection_deg: float | None = None  # None: the vehicle file's engine limits
+    max_rate_deg_s: float | None = None
+    turbulence: str | float = "moderate"
+    control_rate_hz: float = 100.0
+    substeps: int = 10
+    dispersion: float = 0.0
+    dispersion_pool: int = 16
+    dispersion_seed: int = 0
+
+    def __post_init__(self) -> None:
+        _check_choice("sensor", self.sensor, SENSORS)
+        _require_positive("control_rate_hz", self.control_rate_hz)
+        _require_count("substeps", self.substeps)
+        _require_count("dispersion_pool", self.dispersion_pool)
+        if isinstance(self.dispersion_seed, bool) or not isinstance(self.dispersion_seed, int):
+            raise ValueError(f"dispersion_seed must be an integer, got {self.dispersion_seed!r}")
+        for name in ("sensor_noise_rad", "dispersion"):
+            _require_non_negative(name, getattr(self, name))
+        _require_finite("sensor_bias_rad", self.sensor_bias_rad)
+        if self.x_gyro_m is not None:
+            _require_finite("x_gyro_m", self.x_gyro_m)
+        for name in ("max_deflection_deg", "max_rate_deg_s"):
+            if getattr(self, name) is not None:
+                _require_positive(name, getattr(self, name))
+        self.model_config(gyro_x_m=0.0)  # validates n_bending_modes, sloshing, damping and the convention
+        sigma_w_for(self.turbulence)
+
+    @property
+    def dt_s(self) -> float:
+        return 1.0 / self.control_rate_hz
+
+    def model_config(self, gyro_x_m: float) -> ModelConfig:
+        """The plant's ModelConfig; ``gyro_x_m`` is the vehicle file's gyro station, used
+        unless the ``x_gyro_m`` option overrides it (``vehicle.Vehicle.gyro_x_m``)."""
+        station = gyro_x_m if self.x_gyro_m is None else self.x_gyro_m
+        return ModelConfig(
+            n_bending_modes=self.n_bending_modes,
+            sloshing=self.sloshing,
+            servo=True,
+            structural_damping_ratio=self.structural_damping_ratio,
+            x_gyro_m=station if self.sensor == "gyro" else None,
+            convention=self.convention,
+        )
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """What the controller is asked to do, how it is scored, what it sees and when it ends."""
+
+    pitch_command_deg: float = 2.0
+    command: str = "step"
+    command_schedule: tuple[tuple[float, float], ...] = ()
+    random_step_max_deg: float = 4.0
+    random_onset_max_s: float = 2.0
+    episode_length_s: float = 10.0
+    divergence_deg: float = 30.0
+    observation: str = "sensed"
+    reward: RewardWeights = field(default_factory=RewardWeights)
+
+    def __post_init__(self) -> None:
+        _check_choice("observation", self.observation, OBSERVATIONS)
+        _check_choice("command", self.command, COMMAND_KINDS)
+        for name in ("episode_length_s", "divergence_deg", "random_step_max_deg"):
+            _require_positive(name, getattr(self, name))
+        _require_non_negative("random_onset_max_s", self.random_onset_max_s)
+        _require_finite("pitch_command_deg", self.pitch_command_deg)
+        if not isinstance(self.reward, RewardWeights):
+            raise ValueError(f"reward must be a RewardWeights, got {type(self.reward).__name__}")
+        for pair in self.command_schedule:
+            if len(pair) != 2 or not all(isinstance(v, int | float) and math.isfinite(v) for v in pair):
+                raise ValueError(f"command_schedule entries must be finite (t_s, theta_deg) pairs, got {pair!r}")
+        if self.command == "schedule" and not self.command_schedule:
+            raise ValueError("command = 'schedule' needs command_schedule = ((t_s, theta_deg), ...)")
+        times = [pair[0] for pair in self.command_schedule]
+        if times != sorted(times):
+            raise ValueError(f"command_schedule times must increase, got {times}")
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Options of ``FlexLaunch-v1`` (see the env docstring for each): the plant, the task, and
+    the backend and rendering settings."""
+
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    task: TaskConfig = field(default_factory=TaskConfig)
+    backend: str = "compiled"
+    render_exaggeration: float = 100.0
+
+    def __post_init__(self) -> None:
+        _check_choice("backend", self.backend, BACKENDS)
+        _require_positive("render_exaggeration", self.render_exaggeration)
+        if self.max_steps < 1:
+            raise ValueError(
+                f"episode_length_s = {self.task.episode_length_s} is shorter than one control step ({self.plant.dt_s} s)"
+            )
+
+    @property
+    def max_steps(self) -> int:
+        return round(self.task.episode_length_s * self.plant.control_rate_hz)
+
+    def options(self) -> dict[str, Any]:
+        """The flat options that make this config (``make_config(**config.options())`` equals it)."""
+        return {
+            **{item.name: getattr(self.plant, item.name) for item in dataclasses.fields(PlantConfig)},
+            **{item.name: getattr(self.task, item.name) for item in dataclasses.fields(TaskConfig)},
+            "backend": self.backend,
+            "render_exaggeration": self.render_exaggeration,
+        }
+
+
+PLANT_OPTIONS = tuple(item.name for item in dataclasses.fields(PlantConfig))
+TASK_OPTIONS = tuple(item.name for item in dataclasses.fields(TaskConfig))
+RUN_OPTIONS = ("backend", "render_exaggeration")
+OPTIONS = (*PLANT_OPTIONS, *TASK_OPTIONS, *RUN_OPTIONS)
+
+
+def make_config(preset: str | None = None, **options: Any) -> EnvConfig:
+    """EnvConfig from an optional preset (``scenarios.presets``) plus flat options, each sorted
+    into its part; unknown option names raise."""
+    unknown = sorted(set(options) - set(OPTIONS))
+    if unknown:
+        raise ValueError(f"unknown option(s) {unknown}; known options: {sorted(OPTIONS)}")
+    values: dict[str, Any] = {}
+    if preset is not None:
+        preset_options = presets()  # read at each call: scenarios registered later count
+        if preset not in preset_options:
+            raise ValueError(f"preset = {preset!r}; choose one of {sorted(preset_options)}")
+        values.update(preset_options[preset])
+    values.update(options)
+    return EnvConfig(
+        plant=PlantConfig(**{name: values[name] for name in PLANT_OPTIONS if name in values}),
+        task=TaskConfig(**{name: values[name] for name in TASK_OPTIONS if name in values}),
+        **{name: values[name] for name in RUN_OPTIONS if name in values},
+    )
+
+
+def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise ValueError(f"{name} = {value!r}; choose one of {choices}")
+
+
+def _require_finite(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+
+
+def _require_positive(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be a positive number, got {value!r}")
+
+
+def _require_non_negative(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
+        raise ValueError(f"{name} must be a non-negative number, got {value!r}")
+
+
+def _require_count(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+
+
+__all__ = ["EnvConfig", "PlantConfig", "RewardWeights", "TaskConfig", "make_config"]

@@ -1,0 +1,83 @@
+"""The env's options in their parts (config.py): each option in one part with one default, the
+flat options round-trip, bad values name themselves, and every reward weight reaches both backends."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from flexlaunch_env.sim.config import (
+    OPTIONS,
+    PLANT_OPTIONS,
+    RUN_OPTIONS,
+    TASK_OPTIONS,
+    EnvConfig,
+    PlantConfig,
+    RewardWeights,
+    TaskConfig,
+    make_config,
+)
+from flexlaunch_env.sim.core import LauncherCore
+
+
+def test_every_option_lives_in_exactly_one_part():
+    """A flat option sorts into the plant, the task or the run settings, never two of them, and
+    those are all the fields there are (one default per option)."""
+    assert len(OPTIONS) == len(set(OPTIONS))
+    assert set(PLANT_OPTIONS) == {item.name for item in dataclasses.fields(PlantConfig)}
+    assert set(TASK_OPTIONS) == {item.name for item in dataclasses.fields(TaskConfig)}
+    assert set(RUN_OPTIONS) == {item.name for item in dataclasses.fields(EnvConfig)} - {"plant", "task"}
+
+
+@pytest.mark.parametrize("preset", [None, "fig13", "fig15_paper_sloshing"])
+def test_flat_options_round_trip(preset):
+    """``make_config(**config.options())`` rebuilds the same config, preset included; an option
+    given beside a preset overrides the preset's value in its part."""
+    config = make_config(preset, episode_length_s=60.0, max_rate_deg_s=30.0)
+    assert make_config(**config.options()) == config
+    assert config.task.episode_length_s == 60.0 and config.plant.max_rate_deg_s == 30.0
+    assert config.max_steps == 6000
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"max_deflection_deg": -3.0}, r"max_deflection_deg must be a positive number"),
+        ({"max_rate_deg_s": 0.0}, r"max_rate_deg_s must be a positive number"),
+        ({"episode_length_s": 0.001}, r"shorter than one control step"),
+        ({"dispersion_seed": True}, r"dispersion_seed must be an integer"),
+        ({"x_gyro_m": float("nan")}, r"x_gyro_m must be a finite number"),
+        ({"sensors": "gyro"}, r"unknown option\(s\) \['sensors'\]"),
+    ],
+)
+def test_bad_options_raise_naming_the_option(options, message):
+    with pytest.raises(ValueError, match=message):
+        make_config(**options)
+
+
+def test_bad_reward_weights_raise_naming_the_weight():
+    with pytest.raises(ValueError, match=r"reward.tracking must be a finite non-negative number"):
+        RewardWeights(tracking=-1.0)
+    with pytest.raises(ValueError, match=r"reward.error_reference_rad must be positive"):
+        RewardWeights(error_reference_rad=0.0)
+
+
+def _first_rewards(backend: str, weights: RewardWeights) -> np.ndarray:
+    core = LauncherCore(make_config(backend=backend, reward=weights, turbulence="severe"), 3)
+    core.reset_rows(np.arange(3), [1, 2, 3])
+    rewards = [core.step(np.array([0.9, -0.4, 0.2])).reward for _ in range(40)]
+    return np.array(rewards)
+
+
+@pytest.mark.parametrize("name", RewardWeights.cost_fields())
+def test_every_cost_weight_reaches_both_backends(name):
+    """Changing any one cost weight or reference changes the reward, by the same amount in the
+    compiled step as in the numpy reference: the packed block is read in ``cost_fields`` order."""
+    nominal = RewardWeights()
+    changed = dataclasses.replace(nominal, **{name: 1.7 * getattr(nominal, name)})
+    compiled = _first_rewards("compiled", changed) - _first_rewards("compiled", nominal)
+    reference = _first_rewards("numpy", changed) - _first_rewards("numpy", nominal)
+    assert np.abs(compiled).max() > 1e-6, f"{name} does not change the reward"
+    np.testing.assert_allclose(compiled, reference, rtol=1e-9, atol=1e-12)
