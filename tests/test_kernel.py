@@ -74,25 +74,6 @@ def test_compiled_step_equals_numpy_reference(n, options):
     assert limited > 7 * n  # the limits were exercised
 
 
-def test_results_do_not_depend_on_the_thread_count():
-    """A 300-env batch stepped on one thread and on all of numba's threads: bit-identical."""
-    import numba
-
-    runs = []
-    for threads in (1, numba.config.NUMBA_NUM_THREADS):
-        numba.set_num_threads(threads)
-        try:
-            vector = FlexLaunchVectorEnv(num_envs=300, command="random_step", episode_length_s=0.3)
-            vector.reset(seed=1)
-            rng = np.random.default_rng(0)
-            runs.append([vector.step(rng.uniform(-1, 1, (300, 1)))[:2] for _ in range(40)])
-        finally:
-            numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
-    for (obs_a, reward_a), (obs_b, reward_b) in zip(*runs, strict=True):
-        np.testing.assert_array_equal(obs_a, obs_b)
-        np.testing.assert_array_equal(reward_a, reward_b)
-
-
 def test_bad_batch_inputs_raise_before_the_compiled_code():
     """The compiled code checks no index: wrong action lengths, a reset mask of the wrong
     length or type, and rows off the batch raise."""

@@ -17,6 +17,7 @@ from typing import Any
 
 from flexlaunch_env.model.statespace import ModelConfig
 from flexlaunch_env.sim.scenarios import presets
+from flexlaunch_env.sim.threads import AUTO, check_threads
 from flexlaunch_env.sim.turbulence import sigma_w_for
 
 SENSORS = ("ideal", "gyro")
@@ -177,9 +178,11 @@ class EnvConfig:
     task: TaskConfig = field(default_factory=TaskConfig)
     backend: str = "compiled"
     render_exaggeration: float = 100.0
+    threads: int | str = AUTO  # threads of the compiled step of a large batch: "auto" (timed, threads.py) or a count
 
     def __post_init__(self) -> None:
         _check_choice("backend", self.backend, BACKENDS)
+        check_threads(self.threads)
         _require_positive("render_exaggeration", self.render_exaggeration)
         if self.max_steps < 1:
             raise ValueError(
@@ -197,12 +200,13 @@ class EnvConfig:
             **{item.name: getattr(self.task, item.name) for item in dataclasses.fields(TaskConfig)},
             "backend": self.backend,
             "render_exaggeration": self.render_exaggeration,
+            "threads": self.threads,
         }
 
 
 PLANT_OPTIONS = tuple(item.name for item in dataclasses.fields(PlantConfig))
 TASK_OPTIONS = tuple(item.name for item in dataclasses.fields(TaskConfig))
-RUN_OPTIONS = ("backend", "render_exaggeration")
+RUN_OPTIONS = ("backend", "render_exaggeration", "threads")
 OPTIONS = (*PLANT_OPTIONS, *TASK_OPTIONS, *RUN_OPTIONS)
 
 

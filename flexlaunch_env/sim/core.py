@@ -49,6 +49,7 @@ from flexlaunch_env.sim.noise import STATE_WORDS, seed_state, standard_normals, 
 from flexlaunch_env.sim.packing import BatchState, KernelData, Workspace, member_fields
 from flexlaunch_env.sim.plant import actuator_limits, build_members, peak_station_columns
 from flexlaunch_env.sim.simulator import StepReport
+from flexlaunch_env.sim.threads import ThreadTuner
 from flexlaunch_env.sim.turbulence import DrydenVertical, sigma_w_for
 
 ALL_ROWS = slice(None)  # default row index of the per-env signal helpers
@@ -144,6 +145,7 @@ class LauncherCore:
         self._member_qbar_pa = np.array([m.model.vehicle.flight.dynamic_pressure_pa for m in self.members])
         self.kernel_data = self._kernel_data()
         self.workspace = self._workspace()
+        self.thread_tuner = ThreadTuner.for_setting(config.threads)  # used from PARALLEL_FROM_ENVS envs on
         self._every_env_reset = False
         self._no_resets = np.zeros(n_envs, dtype=np.bool_)
         self._bind_state()
@@ -164,7 +166,8 @@ class LauncherCore:
         "step_count",
         "member",
         "streams",
-        "_compiled_step",
+        "_serial_step",
+        "_parallel_step",
     )
 
     def _bind_state(self) -> None:
@@ -179,7 +182,7 @@ class LauncherCore:
         self.step_count = ints[:, packing.STEP_COUNT]
         self.member = ints[:, packing.MEMBER]
         self.streams = streams
-        self._compiled_step = kernel.bind_step(self.kernel_data, self.state, self.workspace)
+        self._serial_step, self._parallel_step = kernel.bind_step(self.kernel_data, self.state, self.workspace)
 
     def __getstate__(self) -> dict[str, Any]:
         """Pickle without the views (pickle would copy them apart from the state they view),
@@ -187,7 +190,7 @@ class LauncherCore:
         kernel data (its layout belongs to one version of kernel.py; rebuilt on unpickling), and
         without the turbulence filter (rebuilt from the config). A pickle loads in the version of
         flexlaunch that wrote it (module paths and attributes change between versions)."""
-        dropped = {*self._STATE_VIEWS, "gust_model", "workspace", "kernel_data"}
+        dropped = {*self._STATE_VIEWS, "gust_model", "workspace", "kernel_data", "thread_tuner"}
         return {key: value for key, value in self.__dict__.items() if key not in dropped}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -195,6 +198,7 @@ class LauncherCore:
         self._setup_turbulence()
         self.kernel_data = self._kernel_data()  # packed for this version's kernel, whatever pickled it
         self.workspace = self._workspace()
+        self.thread_tuner = ThreadTuner.for_setting(self.config.threads)  # timings of this process and machine
         self._bind_state()
 
     def _workspace(self) -> Workspace:
@@ -375,7 +379,10 @@ class LauncherCore:
             np.empty(n, dtype=np.bool_),
             np.empty(n, dtype=np.bool_),
         )
-        self._compiled_step(actions, resetting, *result)
+        if self._parallel_step is None:
+            self._serial_step(actions, resetting, *result)
+        else:
+            self.thread_tuner.run(self._serial_step, self._parallel_step, actions, resetting, *result)
         return result
 
     def _step_reference_resetting(self, action: FloatArray, resetting: np.ndarray) -> StepResult:

@@ -41,7 +41,8 @@ from pathlib import Path
 
 import numba
 import numpy as np
-from numba.extending import overload
+from numba.core import cgutils, types
+from numba.extending import intrinsic, overload
 
 from flexlaunch_env.model.layout import (
     ALPHA,
@@ -669,6 +670,23 @@ def _step_serial(
         )  # fmt: skip
 
 
+@intrinsic
+def _claim_next(typingctx, counters, worker):  # type: ignore[no-untyped-def]
+    """``counters[worker, 0]``, incremented atomically (LLVM atomicrmw add): the parallel step's
+    threads claim chunks from a worker's range with it."""
+    if not (isinstance(counters, types.Array) and counters.dtype == types.int64 and counters.ndim == 2):
+        return None
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        array = context.make_array(signature.args[0])(context, builder, args[0])
+        row = context.cast(builder, args[1], signature.args[1], types.intp)
+        indices = [row, context.get_constant(types.intp, 0)]
+        pointer = cgutils.get_item_pointer(context, builder, signature.args[0], array, indices)
+        return builder.atomic_rmw("add", pointer, context.get_constant(types.int64, 1), "monotonic")
+
+    return types.int64(counters, worker), codegen
+
+
 @numba.njit(cache=True, parallel=True)
 def _step_parallel(
     member_params: FloatArray,
@@ -681,6 +699,7 @@ def _step_parallel(
     chunks: np.ndarray,
     scratch: FloatArray,
     words: np.ndarray,
+    claimed: np.ndarray,
     actions: FloatArray,
     resetting: np.ndarray,
     observation: np.ndarray,
@@ -688,21 +707,38 @@ def _step_parallel(
     rewards: FloatArray,
     terminations: np.ndarray,
     truncations: np.ndarray,
+    workers: int,
 ) -> None:
+    """The chunks on ``workers`` threads (numba's thread count for the call). Each worker owns a
+    contiguous range of chunks, as a static split would give it, and claims them one by one;
+    a worker done with its range claims the rest of the others' (``claimed[w, 0]`` is worker
+    w's next chunk). A thread slowed by another process so runs fewer chunks instead of holding
+    the step up with an equal share; on a quiet machine each runs its own range, contiguous in
+    memory. A chunk's result does not depend on the thread that runs it."""
     n_chunks = _plan_chunks(ints[:, MEMBER], member_params.shape[0], order, chunks)
-    for index in numba.prange(n_chunks):
-        m, lo, hi = chunks[index, 0], chunks[index, 1], chunks[index, 2]
+    for w in range(workers):
+        claimed[w, 0] = (n_chunks * w) // workers
+    for worker in numba.prange(workers):  # one iteration per thread
         thread = numba.get_thread_id()
-        _advance_chunk(
-            member_params, layout, shared, floats, ints, streams, actions, resetting, order, lo, hi, m, scratch[thread],
-            words[thread], observation, out, rewards, terminations, truncations,
-        )  # fmt: skip
+        for k in range(workers):
+            victim = (worker + k) % workers
+            end = (n_chunks * (victim + 1)) // workers
+            while True:
+                index = _claim_next(claimed, victim)
+                if index >= end:
+                    break
+                m, lo, hi = chunks[index, 0], chunks[index, 1], chunks[index, 2]
+                _advance_chunk(
+                    member_params, layout, shared, floats, ints, streams, actions, resetting, order, lo, hi, m,
+                    scratch[thread], words[thread], observation, out, rewards, terminations, truncations,
+                )  # fmt: skip
 
 
-def bind_step(data: KernelData, state: BatchState, work: Workspace) -> Callable[..., None]:
+def bind_step(data: KernelData, state: BatchState, work: Workspace) -> tuple[Callable[..., None], Callable[..., None] | None]:
     """The step of one batch as ``step(actions, resetting, observation, out, rewards,
     terminations, truncations)``, its fixed arrays bound once (each call then passes seven
-    arrays to the compiled function).
+    arrays to the compiled function): the one-thread step, and the parallel one for a batch of
+    at least PARALLEL_FROM_ENVS envs (else None). Both give the same results.
 
     Read: ``actions`` (n_env,) float64 normalised swivel commands; ``resetting`` (n_env,) bool,
     the envs to reset instead of step (the vector env's autoreset). Written: ``observation``
@@ -710,13 +746,12 @@ def bind_step(data: KernelData, state: BatchState, work: Workspace) -> Callable[
     episode-end flags again as contiguous (n_env,) float64 and bool arrays.
     """
     n_envs = state.floats.shape[0]
-    threads = work.scratch.shape[0]
-    kernel = _step_serial
-    if n_envs >= PARALLEL_FROM_ENVS:
-        kernel = _step_parallel
-        if threads < MAX_THREADS:  # one scratch row per thread, or threads would share it
-            raise RuntimeError(f"numba may run {MAX_THREADS} threads; the workspace has {threads}")
-    return functools.partial(kernel, *data, *state, *work)
+    serial = functools.partial(_step_serial, *data, *state, work.order, work.chunks, work.scratch, work.words)
+    if n_envs < PARALLEL_FROM_ENVS:
+        return serial, None
+    if work.scratch.shape[0] < MAX_THREADS:  # one scratch row per thread, or threads would share it
+        raise RuntimeError(f"numba may run {MAX_THREADS} threads; the workspace has {work.scratch.shape[0]}")
+    return serial, functools.partial(_step_parallel, *data, *state, *work)  # called with the thread count last
 
 
 @numba.njit(cache=True, inline="always")

@@ -220,6 +220,7 @@ class Workspace(NamedTuple):
     chunks: np.ndarray  # (max_chunks, 3) int64
     scratch: FloatArray  # (max threads, ROWS_PER_CHUNK * scratch_rows)
     words: np.ndarray  # (max threads, ROWS_PER_CHUNK, 4) uint64: copies of a chunk's random streams
+    claimed: np.ndarray  # (max threads, 8) int64: column 0 is a worker's next chunk, a cache line each
 
     @classmethod
     def for_batch(cls, n_envs: int, n_members: int, n_states: int, n_eta: int, n_stations: int, substeps: int) -> Workspace:
@@ -230,6 +231,7 @@ class Workspace(NamedTuple):
             np.zeros((max_chunks(n_envs, n_members), 3), dtype=np.int64),
             cache_aligned_zeros((threads, ROWS_PER_CHUNK * scratch_rows(n_states, n_eta, n_stations, substeps))),
             cache_aligned_zeros((threads, ROWS_PER_CHUNK, STATE_WORDS), dtype=np.uint64),
+            cache_aligned_zeros((threads, CACHE_LINE_BYTES // 8), dtype=np.int64),
         )
 
 

@@ -1,0 +1,132 @@
+"""How many threads a batch's parallel step runs on: chosen by timing the step itself.
+
+numba's parallel step is a fork-join: each thread gets an equal share of the chunks and the call
+returns when the last one is done. On a quiet machine two threads nearly halve a 4096-env step.
+When another process holds one of the cores, the thread the scheduler parks there finishes its
+share one time slice (milliseconds) late, so the whole step waits, and two threads run several
+times slower than one (measured: 10x). No load reading sees this reliably (a busy neighbour in
+the hypervisor shows in no process list), so ``ThreadTuner`` measures instead. It runs the
+fastest thread count, by the median of its recent step times, and now and then probes the
+others. A probe of a slow count costs a slow step, so a count is probed again only after
+enough steps that its excess stays under ``PROBE_BUDGET`` of the time; a probe that beats the
+leader replaces that count's older times, so a core that frees up is taken back at once. The results do not
+depend on the thread count (the kernel sums in a fixed order; tests hold it), so switching
+changes nothing but the speed.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections import deque
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numba
+
+AUTO = "auto"
+HISTORY = 5  # step times kept per thread count; their median is robust to one hiccup
+PROBE_BUDGET = 0.03  # the share of time probes of slower counts may cost
+MIN_PROBE_INTERVAL = 16  # steps between probes, at least
+MAX_PROBE_INTERVAL = 2048  # and at most, so a count that became fast is found again
+
+
+def usable_threads() -> int:
+    """Threads numba may run here: its pool size, capped by the CPUs this process may use."""
+    pool: int = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
+    return max(1, min(pool, len(os.sched_getaffinity(0))))
+
+
+def candidate_counts(maximum: int) -> tuple[int, ...]:
+    """1, 2, 4, ... up to and including ``maximum``."""
+    counts = [1]
+    while counts[-1] * 2 < maximum:
+        counts.append(counts[-1] * 2)
+    if maximum > 1:
+        counts.append(maximum)
+    return tuple(counts)
+
+
+def check_threads(threads: Any) -> None:
+    """``threads``: "auto" or a whole number in [1, usable_threads()]."""
+    if threads == AUTO:
+        return
+    limit = usable_threads()
+    if isinstance(threads, bool) or not isinstance(threads, int) or not 1 <= threads <= limit:
+        raise ValueError(f'threads = {threads!r}; choose "auto" or a whole number in [1, {limit}] (the CPUs numba may use here)')
+
+
+class ThreadTuner:
+    """Runs a parallel compiled call on the thread count that is fastest now (see the module)."""
+
+    def __init__(self, counts: Sequence[int], clock: Callable[[], float] = time.perf_counter) -> None:
+        if not counts or any(count < 1 for count in counts):
+            raise ValueError(f"thread counts must be positive, got {counts!r}")
+        self.counts = tuple(counts)
+        self.clock = clock
+        self.times: dict[int, deque[float]] = {count: deque(maxlen=HISTORY) for count in self.counts}
+        self.next_probe: dict[int, int] = dict.fromkeys(self.counts, 0)
+        self.steps = 0
+
+    @classmethod
+    def for_setting(cls, threads: int | str) -> ThreadTuner:
+        """A tuner over 1, 2, 4, ... usable threads for "auto"; a fixed count otherwise."""
+        check_threads(threads)
+        return cls(candidate_counts(usable_threads()) if threads == AUTO else (int(threads),))
+
+    def median_s(self, count: int) -> float:
+        times = sorted(self.times[count])
+        return times[len(times) // 2] if times else float("nan")
+
+    @property
+    def best(self) -> int:
+        """The count with the lowest median step time (unmeasured counts last)."""
+        measured = [count for count in self.counts if self.times[count]]
+        if not measured:
+            return self.counts[-1]
+        return min(measured, key=self.median_s)
+
+    def choose(self) -> int:
+        """The count for the next step: one still short of samples, a probe that is due, else the best."""
+        for count in self.counts:
+            if len(self.times[count]) < 2:  # two samples each before any judgement
+                return count
+        best = self.best
+        for count in self.counts:
+            if count != best and self.steps >= self.next_probe[count]:
+                return count
+        return best
+
+    def record(self, count: int, seconds: float) -> None:
+        leader = self.best
+        if count != leader and self.times[leader] and seconds < self.median_s(leader):
+            self.times[count].clear()  # a probe beat the leader: this count's older times are stale
+        self.times[count].append(seconds)
+        self.steps += 1
+        best = self.best
+        if count != best:  # a probe: come back when its excess over the best fits the budget
+            excess = max(self.median_s(count) / self.median_s(best) - 1.0, 0.0)
+            interval = min(max(int(excess / PROBE_BUDGET), MIN_PROBE_INTERVAL), MAX_PROBE_INTERVAL)
+            self.next_probe[count] = self.steps + interval
+
+    def run(self, serial: Callable[..., None], parallel: Callable[..., None], *arguments: Any) -> None:
+        """One step on the chosen thread count, timed: ``serial(*arguments)`` for one thread (no
+        fork-join at all), else ``parallel(*arguments, count)`` with numba's thread count set
+        for the call and restored after."""
+        count = self.choose()
+        if count == 1:
+            start = self.clock()
+            serial(*arguments)
+            self.record(count, self.clock() - start)
+            return
+        previous = numba.get_num_threads()
+        numba.set_num_threads(count)
+        try:
+            start = self.clock()
+            parallel(*arguments, count)
+            self.record(count, self.clock() - start)
+        finally:
+            numba.set_num_threads(previous)
+
+
+__all__ = ["AUTO", "ThreadTuner", "candidate_counts", "check_threads", "usable_threads"]

@@ -1,0 +1,121 @@
+"""The thread count of a large batch's step (threads.py): chosen by timing, overridable, and
+never a cause of different results."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+
+from flexlaunch_env.env import FlexLaunchVectorEnv
+from flexlaunch_env.sim import threads
+from flexlaunch_env.sim.core import LauncherCore, StepResult, make_config
+from flexlaunch_env.sim.threads import ThreadTuner
+
+
+def fly(tuner: ThreadTuner, seconds_per_step, steps: int) -> list[int]:
+    """Steps of a tuner against a fake machine whose step takes ``seconds_per_step(count, step)``."""
+    now = [0.0]
+    tuner.clock = lambda: now[0]
+    chosen = []
+    for step in range(steps):
+        count = tuner.choose()
+        start = tuner.clock()
+        now[0] += seconds_per_step(count, step)
+        tuner.record(count, tuner.clock() - start)
+        chosen.append(count)
+    return chosen
+
+
+def test_the_tuner_runs_the_fastest_count_and_probes_within_its_budget():
+    """Quiet: two threads at 0.55 of one thread's time win. Busy (one core held): two threads take
+    5x longer; the tuner moves to one thread within a few steps, and its probes of two threads
+    cost under twice PROBE_BUDGET of the time. Freed again: it is back on two threads at once."""
+    quiet = {1: 1.0, 2: 0.55}
+    busy = {1: 1.0, 2: 5.0}
+
+    def machine(count: int, step: int) -> float:
+        return (busy if 2000 <= step < 6000 else quiet)[count]
+
+    tuner = ThreadTuner((1, 2))
+    chosen = np.array(fly(tuner, machine, 8000))
+    assert (chosen[100:2000] == 2).mean() > 0.9
+    busy_steps = chosen[2010:6000]
+    assert (busy_steps == 1).mean() > 0.95
+    spent = sum(busy[count] for count in busy_steps)
+    assert spent / (busy_steps.size * busy[1]) - 1.0 < 2 * threads.PROBE_BUDGET
+    first_two = 6000 + int(np.argmax(chosen[6000:] == 2))
+    assert first_two - 6000 <= threads.MAX_PROBE_INTERVAL
+    assert (chosen[first_two + 10 :] == 2).mean() > 0.9
+
+
+def test_one_hiccup_does_not_move_the_tuner():
+    """A single 20x step of the leading count (a page fault, a context switch) moves nothing:
+    after it, one thread runs only as the budgeted probe (one step in 1 / PROBE_BUDGET)."""
+    tuner = ThreadTuner((1, 2))
+    chosen = np.array(fly(tuner, lambda count, step: (20.0 if step == 500 else 0.5) if count == 2 else 1.0, 700))
+    assert (chosen[501:700] == 1).sum() <= 199 * threads.PROBE_BUDGET + 1
+
+
+def test_a_fixed_count_is_the_only_candidate():
+    assert ThreadTuner.for_setting(1).counts == (1,)
+    assert ThreadTuner.for_setting("auto").counts == threads.candidate_counts(threads.usable_threads())
+    assert threads.candidate_counts(1) == (1,) and threads.candidate_counts(6) == (1, 2, 4, 6)
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, "two", True, threads.usable_threads() + 1])
+def test_bad_thread_counts_raise_naming_the_range(bad):
+    with pytest.raises(ValueError, match=r'threads = .*; choose "auto" or a whole number in \[1, \d+\]'):
+        make_config(threads=bad)
+
+
+def _trajectory(**options) -> list[tuple[np.ndarray, np.ndarray]]:
+    vector = FlexLaunchVectorEnv(num_envs=300, command="random_step", episode_length_s=0.3, dispersion=1.0, **options)
+    vector.reset(seed=1)
+    rng = np.random.default_rng(0)
+    return [vector.step(rng.uniform(-1.2, 1.2, (300, 1)))[:2] for _ in range(40)]
+
+
+def test_results_do_not_depend_on_the_thread_setting():
+    """A 300-env batch with autoresets, a dispersion pool and hard-over actions, stepped on one
+    thread, on every usable thread and on the tuner's choice: bit-identical."""
+    runs = [_trajectory(threads=setting) for setting in (1, threads.usable_threads(), "auto")]
+    for other in runs[1:]:
+        for (obs_a, reward_a), (obs_b, reward_b) in zip(runs[0], other, strict=True):
+            np.testing.assert_array_equal(obs_a, obs_b)
+            np.testing.assert_array_equal(reward_a, reward_b)
+
+
+def test_a_worker_that_runs_the_others_chunks_gives_the_same_step():
+    """The parallel step with two workers on one thread: the first worker runs its own range,
+    then claims all of the second's (the path a thread slowed by another process leaves to the
+    others). The step equals the one-thread kernel's bit for bit."""
+    cores = []
+    for _ in range(2):
+        core = LauncherCore(make_config(dispersion=1.0, dispersion_pool=3), 512)
+        core.reset_rows(np.arange(512), list(range(512)))
+        cores.append(core)
+    previous = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        for step in range(30):
+            actions = np.full(512, 0.9 if step % 10 < 5 else -0.9)
+            resetting = np.zeros(512, dtype=bool)
+            results = []
+            for core, parallel in zip(cores, (False, True), strict=True):
+                result = StepResult(
+                    np.empty((512, core.observation_size), dtype=np.float32),
+                    np.empty((512, 26)),
+                    np.empty(512),
+                    np.empty(512, dtype=np.bool_),
+                    np.empty(512, dtype=np.bool_),
+                )
+                if parallel:
+                    core._parallel_step(actions, resetting, *result, 2)
+                else:
+                    core._serial_step(actions, resetting, *result)
+                results.append(result)
+            for a, b in zip(*results, strict=True):
+                np.testing.assert_array_equal(a, b)
+    finally:
+        numba.set_num_threads(previous)
