@@ -118,6 +118,16 @@ def test_speed_command_writes_json(tmp_path):
     assert set(results["vector_steps_per_s"]) == {"1", "64", "1024", "4096"}
     assert results["vector4096_peak_mb"] > 0 and results["ratios"]["single_vs_pendulum"] > 0
     assert results["vector4096_peak_mb"] < 200  # memory is not timing noise: this one is a hard target
+    # issue #13: the contended phase, CartPoleVectorEnv, thread settings, the machine's limits
+    assert results["contended_rounds"] == 3 and len(results["contended_rates_per_round"]["vector_4096"]) == 3
+    assert results["vector4096_contended_steps_per_s"] == max(results["contended_rates_per_round"]["vector_4096"])
+    one_thread = results["vector4096_one_thread_steps_per_s"]
+    assert results["ratios"]["contended_vs_one_thread_quiet"] == results["vector4096_contended_steps_per_s"] / one_thread
+    assert results["cartpole_vector4096_steps_per_s"] > 0 and "vector4096_vs_cartpole_vector4096" in results["ratios"]
+    roofline = results["roofline"]
+    assert 500 < roofline["flops_per_env_step"] < 5000 and 0 < roofline["fraction_of_matmul"] < 1
+    assert 0 < results["machine_two_process_scaling"]["min"] <= results["machine_two_process_scaling"]["max"] < 3
+    assert set(results["targets_met"]) == set(results["targets"])
 
 
 @pytest.mark.timing
@@ -148,18 +158,12 @@ def test_vector_env_speed_stays_far_above_pendulum():
     the vector path. Timed on one thread: a busy second core stalls numba's two-thread
     fork-join by 10x and more (issue #13), which says nothing about the compiled path."""
     import gymnasium as gym
-    import numba
 
     from flexlaunch_env.tools.speed import interleaved_rates, single_env_stepper, vector_env_stepper
 
-    threads = numba.get_num_threads()
-    numba.set_num_threads(1)
-    try:
-        cases = {
-            "pendulum": (single_env_stepper(gym.make("Pendulum-v1"), 1000), 1000),
-            "vector": (vector_env_stepper(1024, 100), 1024 * 100),
-        }
-        rates = interleaved_rates(cases, 3)
-    finally:
-        numba.set_num_threads(threads)
+    cases = {
+        "pendulum": (single_env_stepper(gym.make("Pendulum-v1"), 1000), 1000),
+        "vector": (vector_env_stepper(1024, 100, threads=1), 1024 * 100),
+    }
+    rates = interleaved_rates(cases, 3)
     assert max(rates["vector"]) / max(rates["pendulum"]) > 30.0

@@ -671,13 +671,13 @@ def _step_serial(
 
 
 @intrinsic
-def _claim_next(typingctx, counters, worker):  # type: ignore[no-untyped-def]
+def _claim_next(typingctx, counters, worker):
     """``counters[worker, 0]``, incremented atomically (LLVM atomicrmw add): the parallel step's
     threads claim chunks from a worker's range with it."""
     if not (isinstance(counters, types.Array) and counters.dtype == types.int64 and counters.ndim == 2):
         return None
 
-    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+    def codegen(context, builder, signature, args):
         array = context.make_array(signature.args[0])(context, builder, args[0])
         row = context.cast(builder, args[1], signature.args[1], types.intp)
         indices = [row, context.get_constant(types.intp, 0)]
@@ -724,7 +724,7 @@ def _step_parallel(
             victim = (worker + k) % workers
             end = (n_chunks * (victim + 1)) // workers
             while True:
-                index = _claim_next(claimed, victim)
+                index: int = _claim_next(claimed, victim)  # type: ignore[call-arg]
                 if index >= end:
                     break
                 m, lo, hi = chunks[index, 0], chunks[index, 1], chunks[index, 2]
