@@ -16,6 +16,7 @@ changes nothing but the speed.
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from collections import deque
@@ -26,7 +27,7 @@ import numba
 
 AUTO = "auto"
 HISTORY = 5  # step times kept per thread count; their median is robust to one hiccup
-PROBE_BUDGET = 0.03  # the share of time probes of slower counts may cost
+PROBE_BUDGET = 0.01  # the share of time probes of slower counts may cost
 MIN_PROBE_INTERVAL = 16  # steps between probes, at least
 MAX_PROBE_INTERVAL = 2048  # and at most, so a count that became fast is found again
 
@@ -65,8 +66,11 @@ class ThreadTuner:
         self.counts = tuple(counts)
         self.clock = clock
         self.times: dict[int, deque[float]] = {count: deque(maxlen=HISTORY) for count in self.counts}
+        self.medians: dict[int, float] = dict.fromkeys(self.counts, math.inf)  # unmeasured: never the best
         self.next_probe: dict[int, int] = dict.fromkeys(self.counts, 0)
         self.steps = 0
+        self.best = self.counts[-1]
+        self._threads_set = 0  # the numba thread count this tuner set last (0: none yet)
 
     @classmethod
     def for_setting(cls, threads: int | str) -> ThreadTuner:
@@ -75,16 +79,7 @@ class ThreadTuner:
         return cls(candidate_counts(usable_threads()) if threads == AUTO else (int(threads),))
 
     def median_s(self, count: int) -> float:
-        times = sorted(self.times[count])
-        return times[len(times) // 2] if times else float("nan")
-
-    @property
-    def best(self) -> int:
-        """The count with the lowest median step time (unmeasured counts last)."""
-        measured = [count for count in self.counts if self.times[count]]
-        if not measured:
-            return self.counts[-1]
-        return min(measured, key=self.median_s)
+        return self.medians[count]
 
     def choose(self) -> int:
         """The count for the next step: one still short of samples, a probe that is due, else the best."""
@@ -98,35 +93,34 @@ class ThreadTuner:
         return best
 
     def record(self, count: int, seconds: float) -> None:
-        leader = self.best
-        if count != leader and self.times[leader] and seconds < self.median_s(leader):
-            self.times[count].clear()  # a probe beat the leader: this count's older times are stale
-        self.times[count].append(seconds)
+        times = self.times[count]
+        if count != self.best and self.times[self.best] and seconds < self.medians[self.best]:
+            times.clear()  # a probe beat the leader: this count's older times are stale
+        times.append(seconds)
+        self.medians[count] = sorted(times)[len(times) // 2]
         self.steps += 1
-        best = self.best
-        if count != best:  # a probe: come back when its excess over the best fits the budget
-            excess = max(self.median_s(count) / self.median_s(best) - 1.0, 0.0)
+        self.best = min(self.counts, key=self.medians.__getitem__)  # the lowest median step time
+        if count != self.best:  # a probe: come back when its excess over the best fits the budget
+            excess = max(self.medians[count] / self.medians[self.best] - 1.0, 0.0)
             interval = min(max(int(excess / PROBE_BUDGET), MIN_PROBE_INTERVAL), MAX_PROBE_INTERVAL)
             self.next_probe[count] = self.steps + interval
 
     def run(self, serial: Callable[..., None], parallel: Callable[..., None], *arguments: Any) -> None:
         """One step on the chosen thread count, timed: ``serial(*arguments)`` for one thread (no
-        fork-join at all), else ``parallel(*arguments, count)`` with numba's thread count set
-        for the call and restored after."""
+        fork-join at all), else ``parallel(*arguments, count)`` with numba's thread count set to
+        ``count`` (numba's count stays so after the call; it is set again when the choice changes)."""
         count = self.choose()
         if count == 1:
             start = self.clock()
             serial(*arguments)
             self.record(count, self.clock() - start)
             return
-        previous = numba.get_num_threads()
-        numba.set_num_threads(count)
-        try:
-            start = self.clock()
-            parallel(*arguments, count)
-            self.record(count, self.clock() - start)
-        finally:
-            numba.set_num_threads(previous)
+        if count != self._threads_set:
+            numba.set_num_threads(count)
+            self._threads_set = count
+        start = self.clock()
+        parallel(*arguments, count)
+        self.record(count, self.clock() - start)
 
 
 __all__ = ["AUTO", "ThreadTuner", "candidate_counts", "check_threads", "usable_threads"]

@@ -318,6 +318,7 @@ def run_speed(steps: int = 2000, vector_steps: int = 300, rounds: int = ROUNDS, 
         "contended_vs_one_thread_quiet": results["vector4096_contended_steps_per_s"] / one_thread,
         "two_vs_one_thread_quiet": best[ALL_THREADS] / one_thread if threads > 1 else None,
         "auto_vs_one_thread_quiet": rate / one_thread,
+        "contended_auto_vs_one_thread": results["vector4096_contended_steps_per_s"] / max(contended[ONE_THREAD]),
     }
     spread = {
         "single_vs_pendulum": ratio_spread(rates["flexlaunch"], rates["pendulum"]),
@@ -326,6 +327,8 @@ def run_speed(steps: int = 2000, vector_steps: int = 300, rounds: int = ROUNDS, 
         "auto_vs_one_thread_quiet": ratio_spread(rates[TARGET_CASE], rates[ONE_THREAD]),
         # each contended round against the quiet rounds' best one-thread speed
         "contended_vs_one_thread_quiet": ratio_spread(contended[TARGET_CASE], [one_thread] * contended_rounds),
+        # the default against the best fixed choice under contention, round by round
+        "contended_auto_vs_one_thread": ratio_spread(contended[TARGET_CASE], contended[ONE_THREAD]),
     }
     if threads > 1:
         spread["two_vs_one_thread_quiet"] = ratio_spread(rates[ALL_THREADS], rates[ONE_THREAD])
