@@ -100,7 +100,11 @@ class FlexLaunchEnv(gym.Env[np.ndarray, np.ndarray]):
     dispersion (0: nominal; 1: q-bar +/-20 %, T +/-10 %, C_Na +/-10 %, C_ma +/-20 %, E +/-20 %,
     servo omega +/-10 %, zeta_s x 2^+/-1, uniform), dispersion_pool (16 models, member 0
     nominal; each reset picks one), dispersion_seed, backend ("compiled": one numba call per
-    step; "numpy": the reference implementation, slower, equal to round-off).
+    step; "numpy": the reference implementation, slower, equal to round-off), threads ("auto":
+    a batch of 256 envs or more times its own steps and runs the fastest thread count, so a
+    core held by another process does not stall it; or a fixed count in [1, usable CPUs]; the
+    results are the same for every setting; ``flexlaunch_env.sim.threads``). Options come in
+    three parts (``flexlaunch_env.sim.config``): the plant, the task, and how the batch runs.
 
     Seeding: ``reset(seed=s)`` seeds the env's xoshiro256++ stream, from which every reset
     (command, dispersion member, turbulence state) and every step (turbulence and sensor
@@ -204,7 +208,8 @@ class FlexLaunchVectorEnv(VectorEnv):
     seed s (its core generator is seeded from the same child seed). Autoreset: next step
     (Gymnasium's default): after an episode ends, the next ``step`` resets that sub-env and
     returns its first observation with reward 0, and ``info`` carries the reset state's
-    signals (t = 0) with no termination label.
+    signals (t = 0) with no termination label. From 256 envs on, the step runs on several
+    threads; ``threads="auto"`` (default) chooses their number by timing, ``threads=n`` fixes it.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}  # noqa: RUF012

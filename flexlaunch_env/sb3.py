@@ -18,6 +18,7 @@ import numpy as np
 
 from flexlaunch_env.env import _child_seed, validate_actions
 from flexlaunch_env.sim.core import ControlSettings, LauncherCore, make_config
+from flexlaunch_env.sim.threads import AUTO
 
 try:
     from stable_baselines3.common.vec_env import VecEnv
@@ -38,9 +39,13 @@ class FlexLaunchSB3VecEnv(VecEnv):
         self._init_cores([make_config(preset, **options)], num_envs, seed)
 
     @classmethod
-    def mixture(cls, scenarios: Sequence[dict[str, Any]], envs_per_scenario: int, seed: int | None = None) -> FlexLaunchSB3VecEnv:
+    def mixture(
+        cls, scenarios: Sequence[dict[str, Any]], envs_per_scenario: int, seed: int | None = None, threads: int | str = AUTO
+    ) -> FlexLaunchSB3VecEnv:
+        """Each scenario as its own batch of ``envs_per_scenario`` envs; ``threads`` applies to
+        every batch of 256 envs or more (smaller ones run on one thread)."""
         env = cls.__new__(cls)
-        env._init_cores([make_config(**scenario) for scenario in scenarios], envs_per_scenario, seed)
+        env._init_cores([make_config(**{"threads": threads, **scenario}) for scenario in scenarios], envs_per_scenario, seed)
         return env
 
     @property

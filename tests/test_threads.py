@@ -69,6 +69,18 @@ def test_bad_thread_counts_raise_naming_the_range(bad):
         make_config(threads=bad)
 
 
+def test_the_thread_option_reaches_every_batched_env():
+    """``threads=`` on the vector env, the SB3 adapter and its mixture sets the batch's tuner."""
+    from flexlaunch_env.sb3 import FlexLaunchSB3VecEnv
+
+    assert FlexLaunchVectorEnv(num_envs=300, threads=1).core.thread_tuner.counts == (1,)
+    assert FlexLaunchSB3VecEnv(300, threads=1).core.thread_tuner.counts == (1,)
+    mixture = FlexLaunchSB3VecEnv.mixture([{"sensor": "ideal"}, {}], 2, threads=1)
+    assert all(core.thread_tuner.counts == (1,) for core in mixture.cores)
+    with pytest.raises(ValueError, match=r"threads = 0"):
+        FlexLaunchSB3VecEnv(4, threads=0)
+
+
 def _trajectory(**options) -> list[tuple[np.ndarray, np.ndarray]]:
     vector = FlexLaunchVectorEnv(num_envs=300, command="random_step", episode_length_s=0.3, dispersion=1.0, **options)
     vector.reset(seed=1)
@@ -119,3 +131,17 @@ def test_a_worker_that_runs_the_others_chunks_gives_the_same_step():
                 np.testing.assert_array_equal(a, b)
     finally:
         numba.set_num_threads(previous)
+
+
+def test_a_slow_first_call_does_not_keep_the_tuner_off_a_count():
+    """The first call of a count starts numba's threads (milliseconds): it is not timed, so two
+    fast threads lead from the start instead of after a long probe interval."""
+    tuner = ThreadTuner((1, 2))
+    calls = {1: 0, 2: 0}
+
+    def machine(count: int, step: int) -> float:
+        calls[count] += 1
+        return 100.0 if calls[count] == 1 else {1: 1.0, 2: 0.55}[count]
+
+    chosen = np.array(fly(tuner, machine, 200))
+    assert (chosen[10:] == 2).mean() > 0.9

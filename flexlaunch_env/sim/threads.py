@@ -29,7 +29,7 @@ AUTO = "auto"
 HISTORY = 5  # step times kept per thread count; their median is robust to one hiccup
 PROBE_BUDGET = 0.01  # the share of time probes of slower counts may cost
 MIN_PROBE_INTERVAL = 16  # steps between probes, at least
-MAX_PROBE_INTERVAL = 2048  # and at most, so a count that became fast is found again
+MAX_PROBE_INTERVAL = 256  # and at most (a tenth of a second at 4096 envs), so a count that became fast is found again
 
 
 def usable_threads() -> int:
@@ -69,6 +69,7 @@ class ThreadTuner:
         self.medians: dict[int, float] = dict.fromkeys(self.counts, math.inf)  # unmeasured: never the best
         self.next_probe: dict[int, int] = dict.fromkeys(self.counts, 0)
         self.steps = 0
+        self.calls: dict[int, int] = dict.fromkeys(self.counts, 0)  # the first call of a count starts its threads: not timed
         self.best = self.counts[-1]
         self._threads_set = 0  # the numba thread count this tuner set last (0: none yet)
 
@@ -84,7 +85,7 @@ class ThreadTuner:
     def choose(self) -> int:
         """The count for the next step: one still short of samples, a probe that is due, else the best."""
         for count in self.counts:
-            if len(self.times[count]) < 2:  # two samples each before any judgement
+            if len(self.times[count]) < 2:  # two timed samples each before any judgement
                 return count
         best = self.best
         for count in self.counts:
@@ -93,6 +94,10 @@ class ThreadTuner:
         return best
 
     def record(self, count: int, seconds: float) -> None:
+        self.calls[count] += 1
+        if self.calls[count] == 1:
+            self.steps += 1
+            return
         times = self.times[count]
         if count != self.best and self.times[self.best] and seconds < self.medians[self.best]:
             times.clear()  # a probe beat the leader: this count's older times are stale
