@@ -140,15 +140,19 @@ def linear_loop_stable(controller: Any, env: Any) -> bool | None:
     """Closed-loop stability of a bound linear controller on the env's nominal model, sampled
     at the env's control period; None for controllers that are not linear."""
     from baselines.filtered_pd import FilteredPDController, closed_loop_is_stable
+    from baselines.lqg import LQGController, closed_loop_spectral_radius
     from baselines.pd import PDController
 
+    core = env.unwrapped.core
+    if isinstance(controller, LQGController) and controller.gains is not None:
+        simulator = core.simulator
+        return closed_loop_spectral_radius(controller.gains, simulator.phi, simulator.gamma[:, 0], core.model.C) < 1.0
     if isinstance(controller, PDController):
         gains, shaping = (controller.kp, controller.kd_s), None
     elif isinstance(controller, FilteredPDController):
         gains, shaping = (controller.design.kp, controller.design.kd_s), controller.design.discrete_filter()
     else:
         return None
-    core = env.unwrapped.core
     return closed_loop_is_stable(core.model, gains[0], gains[1], shaping, core.control_settings.dt_s)
 
 

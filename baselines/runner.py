@@ -7,6 +7,7 @@ from typing import Any
 
 from baselines.benchmark import markdown_table, run_benchmark, write_outputs
 from baselines.filtered_pd import FilteredPDController
+from baselines.lqg import LQGController
 from baselines.pd import PDController
 from flexlaunch_env.sim.scenarios import benchmark_scenarios, figure_cases
 
@@ -16,11 +17,13 @@ DEFAULT_EPISODES, QUICK_EPISODES = 20, 3
 
 
 def controller_by_key(key: str, policy: Path | None = None) -> Any:
-    """'pd', 'filtered_pd' or 'rl' (the shipped policy unless ``policy`` is given)."""
+    """'pd', 'filtered_pd', 'lqg' or 'rl' (the shipped policy unless ``policy`` is given)."""
     if key == "pd":
         return PDController()
     if key == "filtered_pd":
         return FilteredPDController()
+    if key == "lqg":
+        return LQGController()
     if key == "rl":
         path = policy if policy is not None else SHIPPED_POLICY
         if not path.is_file():
@@ -28,11 +31,14 @@ def controller_by_key(key: str, policy: Path | None = None) -> Any:
         from training.policy import SB3Policy
 
         return SB3Policy.load(path)
-    raise ValueError(f"controller {key!r}; choose 'pd', 'filtered_pd' or 'rl'")
+    raise ValueError(f"controller {key!r}; choose one of {CONTROLLER_KEYS}")
+
+
+CONTROLLER_KEYS = ("pd", "filtered_pd", "lqg", "rl")
 
 
 def controllers(policy: Path | None, with_rl: bool) -> list[Any]:
-    return [controller_by_key(key, policy) for key in ("pd", "filtered_pd", *(("rl",) if with_rl else ()))]
+    return [controller_by_key(key, policy) for key in CONTROLLER_KEYS if with_rl or key != "rl"]
 
 
 def run_benchmark_command(

@@ -44,7 +44,7 @@ def _parser() -> argparse.ArgumentParser:
 
     view = commands.add_parser("view", help="record controllers on one scenario to rerun (.rrd file or a viewer)")
     view.add_argument("--preset", default="fig15", help="scenario preset (default fig15: gyro + sloshing, moderate)")
-    view.add_argument("--controllers", nargs="+", default=["pd", "rl"], choices=["pd", "filtered_pd", "rl"])
+    view.add_argument("--controllers", nargs="+", default=["pd", "rl"], choices=["pd", "filtered_pd", "lqg", "rl"])
     view.add_argument("--out", type=Path, default=Path("results/view.rrd"), help="recording file (default results/view.rrd)")
     view.add_argument("--spawn", action="store_true", help="open a rerun viewer instead of writing a file")
     view.add_argument("--seed", type=int, default=0)
