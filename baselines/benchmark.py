@@ -1,9 +1,22 @@
-"""``flexlaunch benchmark``: controllers side by side on the paper's scenario matrix.
+"""``flexlaunch benchmark``: controllers side by side on the benchmark's two splits.
 
-Every controller flies the same N seeded episodes per scenario (the same turbulence, since
-the turbulence stream depends only on the seed), through the native vector env, with the
-paper's 2 deg step. Metrics per episode, then mean and 95 % confidence interval over the
-stable episodes (Student t; Wilson interval for the stable fraction).
+The protocol (issue #14):
+- Splits: ``train`` (what training draws from) and ``test`` (never seen in training), from the
+  one scenario registry (``flexlaunch_env.sim.scenarios``); they share no scenario.
+- Horizon: every episode runs HORIZON_S = 60 s. A linear controller also gets the closed-loop
+  linear verdict on the nominal model and on each model of the scenario's dispersion pool.
+- Every episode counts: success (neither diverged nor broke up within the horizon) as a rate
+  with a Wilson interval; one score per episode, the mean per-step cost of the RL reward
+  (``config.RewardWeights``; lower is better) over the horizon, every step after a failure
+  scored at the cost of the divergence bound, so an early failure scores worse than a late one;
+  tracking and load metrics over the successful episodes, with their number n. A deterministic
+  case (no turbulence, no sensor noise, one model) runs one episode and shows no interval.
+- Per controller and split: the pooled success rate with its Wilson interval and the
+  interquartile mean (IQM) of the episode scores with a 95 % stratified bootstrap interval
+  (scenarios as strata, ``scipy.stats.bootstrap``; the method of rliable, whose package does
+  not import beside pandas 3 here).
+Every controller flies the same seeded episodes per scenario (the same turbulence, since the
+turbulence stream depends only on the seed), through the native vector env.
 """
 
 from __future__ import annotations
@@ -11,7 +24,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -19,8 +32,12 @@ import numpy as np
 import scipy.stats
 
 from flexlaunch_env.env import FlexLaunchVectorEnv, bind_controller
+from flexlaunch_env.sim import task
+from flexlaunch_env.sim.turbulence import sigma_w_for
 
 SETTLING_BAND = 0.05  # settled when |theta_cmd - theta| stays within 5 % of the step
+HORIZON_S = 60.0  # every benchmark episode; 10 s hid a policy that diverges at 40 s
+BOOTSTRAP_RESAMPLES = 2000
 
 
 class Controller(Protocol):
@@ -49,28 +66,64 @@ METRICS = {
 class EpisodeBatch:
     """Per-episode results of one controller on one scenario, arrays of shape (n_episodes,)."""
 
-    stable: np.ndarray
+    success: np.ndarray  # neither diverged nor broke up within the horizon
+    failure: np.ndarray  # "", "diverged" or "break_up"
+    failure_time_s: np.ndarray  # nan for a success
+    score: np.ndarray  # mean per-step cost over the horizon, a failure's remaining steps at the bound's cost
     metrics: dict[str, np.ndarray]
     trace: dict[str, np.ndarray]  # time histories of episode 0, for plots
-    linear_loop_stable: bool | None = None  # the bound controller on the nominal sampled linear model
+    deterministic: bool = False
+    linear: dict[str, Any] | None = None  # linear_verdict of the bound controller
+    horizon_s: float = HORIZON_S
+    extra: dict[str, Any] = field(default_factory=dict)
 
 
-def run_episodes(controller: Controller, scenario: dict[str, Any], n_episodes: int, seed: int) -> EpisodeBatch:
-    """Fly ``n_episodes`` of one scenario in one batch; episode i uses seed + i."""
-    env = FlexLaunchVectorEnv(num_envs=n_episodes, **scenario)
+def is_deterministic(config: Any) -> bool:
+    """No turbulence, no sensor noise, one model, a fixed command: every seed flies the same episode."""
+    plant, task = config.plant, config.task
+    return (
+        sigma_w_for(plant.turbulence) == 0.0
+        and plant.sensor_noise_rad == 0.0
+        and plant.dispersion == 0.0
+        and task.command != "random_step"
+    )
+
+
+def failure_step_cost(config: Any) -> float:
+    """The per-step cost at the divergence bound (pitch error = divergence_deg): what each step
+    after a failure scores."""
+    reward = config.task.reward
+    return reward.tracking * (math.radians(config.task.divergence_deg) / reward.error_reference_rad) ** 2
+
+
+def run_episodes(
+    controller: Controller, scenario: dict[str, Any], n_episodes: int, seed: int, horizon_s: float = HORIZON_S
+) -> EpisodeBatch:
+    """Fly ``n_episodes`` of one scenario for ``horizon_s`` in one batch (one episode if the case
+    is deterministic); episode i uses seed + i."""
+    options = {**scenario, "episode_length_s": horizon_s}
+    probe = FlexLaunchVectorEnv(num_envs=1, **options)
+    deterministic = is_deterministic(probe.config)
+    n = 1 if deterministic else n_episodes
+    env = probe if n == 1 else FlexLaunchVectorEnv(num_envs=n, **options)
     controller = bind_controller(controller, env)
     observation, _ = env.reset(seed=seed)
     dt, steps = env.config.plant.dt_s, env.config.max_steps
-    step_rad = math.radians(env.config.task.pitch_command_deg)
-    alive = np.ones(n_episodes, dtype=bool)
-    stable = np.ones(n_episodes, dtype=bool)
-    sums = {key: np.zeros(n_episodes) for key in ("itae", "square", "rate_time", "duration")}
-    peaks = {key: np.zeros(n_episodes) for key in ("theta", "eps", "eps_rate", "moment", "deflection", "load")}
-    last_outside = np.zeros(n_episodes)
+    step_rad = _step_size_rad(env)
+    worst = failure_step_cost(env.config)
+    alive = np.ones(n, dtype=bool)
+    failure = np.full(n, "", dtype=object)
+    failure_time = np.full(n, math.nan)
+    cost_sum = np.zeros(n)
+    previous = np.zeros(n)  # the previous (clipped) action, as the reward's rate term reads it
+    weights = env.config.task.reward.cost_weights
+    sums = {key: np.zeros(n) for key in ("itae", "square", "rate_time", "duration")}
+    peaks = {key: np.zeros(n) for key in ("theta", "eps", "eps_rate", "moment", "deflection", "load")}
+    last_outside = np.zeros(n)
     trace: dict[str, list[float]] = {
-        key: [] for key in ("time_s", "theta_deg", "theta_cmd_deg", "eps_deg", "eps_cmd_deg", "theta_meas_deg")
+        key: [] for key in ("time_s", "theta_deg", "theta_cmd_deg", "eps_deg", "eps_cmd_deg", "theta_meas_deg", "eps_dot_deg_s")
     }
-    state, episode_start = None, np.ones(n_episodes, dtype=bool)
+    state, episode_start = None, np.ones(n, dtype=bool)
     for _ in range(steps):
         action, state = controller.predict(observation, state, episode_start, deterministic=True)
         episode_start[:] = False
@@ -78,14 +131,25 @@ def run_episodes(controller: Controller, scenario: dict[str, Any], n_episodes: i
         _accumulate(info, alive, sums, peaks, last_outside, dt, step_rad)
         if alive[0]:
             _record_trace(trace, info)
-        stable &= ~(terminated & alive)
+        ended = terminated & alive
+        flying = alive & ~terminated
+        clipped = np.clip(np.asarray(action, dtype=np.float64).reshape(n), -1.0, 1.0)
+        error = info["theta_cmd_rad"] - info["theta_rad"]
+        cost = task.step_cost(error, clipped, previous, info["load_fraction"], info["engine_moment_n_m"], weights)
+        cost_sum += np.where(flying, np.minimum(cost, worst), 0.0)  # the reward's c (r = exp(-c) underflows)
+        previous = clipped
+        if ended.any():
+            failure[ended] = info["termination"][ended]
+            failure_time[ended] = info["time_s"][ended]
         alive &= ~(terminated | truncated)
         if not alive.any():
             break
+    flown_steps = np.where(np.isnan(failure_time), steps, np.round(np.nan_to_num(failure_time) / dt) - 1)
+    score = (cost_sum + worst * (steps - flown_steps)) / steps
     metrics = {
         "itae_deg_s2": np.degrees(sums["itae"]),
         "rms_error_deg": np.degrees(np.sqrt(sums["square"] / np.maximum(sums["duration"], dt))),
-        "overshoot_pct": 100.0 * np.maximum(peaks["theta"] - step_rad, 0.0) / step_rad,
+        "overshoot_pct": 100.0 * np.maximum(peaks["theta"] - abs(step_rad), 0.0) / abs(step_rad),
         "settling_time_s": last_outside,
         "peak_eps_deg": np.degrees(peaks["eps"]),
         "peak_eps_rate_deg_s": np.degrees(peaks["eps_rate"]),
@@ -94,8 +158,32 @@ def run_episodes(controller: Controller, scenario: dict[str, Any], n_episodes: i
         "peak_deflection_mm": 1000.0 * peaks["deflection"],
         "peak_load_fraction": peaks["load"],
     }
+    if env.config.task.command == "random_step":  # a random amplitude per episode: no one step to compare with
+        metrics["overshoot_pct"][:] = math.nan
+        metrics["settling_time_s"][:] = math.nan
     traces = {key: np.array(values) for key, values in trace.items()}
-    return EpisodeBatch(stable, metrics, traces, linear_loop_stable(controller, env))
+    success = failure == ""
+    return EpisodeBatch(
+        success,
+        failure.astype(str),
+        failure_time,
+        score,
+        metrics,
+        traces,
+        deterministic,
+        linear_verdict(controller, env),
+        horizon_s,
+    )
+
+
+def _step_size_rad(env: Any) -> float:
+    """The command's size for overshoot and settling: the step, or a schedule's largest |value|."""
+    task = env.config.task
+    if task.command == "schedule":
+        return math.radians(max(abs(value) for _, value in task.command_schedule))
+    if task.command == "random_step":
+        return math.radians(task.random_step_max_deg)
+    return math.radians(task.pitch_command_deg)
 
 
 def _accumulate(
@@ -115,7 +203,7 @@ def _accumulate(
     sums["duration"] += live * dt
     sums["rate_time"] += live * info["time_on_rate_limit_s"]
     for key, signal in (
-        ("theta", info["theta_rad"]),
+        ("theta", np.sign(step_rad) * info["theta_rad"]),
         ("eps", np.abs(info["eps_rad"])),
         ("eps_rate", np.abs(info["eps_dot_rad_s"])),
         ("moment", np.abs(info["engine_moment_n_m"])),
@@ -123,7 +211,7 @@ def _accumulate(
         ("load", info["load_fraction"]),
     ):
         peaks[key] = np.where(alive, np.maximum(peaks[key], signal), peaks[key])
-    outside = alive & (error > SETTLING_BAND * step_rad)
+    outside = alive & (error > SETTLING_BAND * abs(step_rad))
     last_outside[outside] = time_s[outside]
 
 
@@ -134,38 +222,65 @@ def _record_trace(trace: dict[str, list[float]], info: dict[str, np.ndarray]) ->
     trace["eps_deg"].append(math.degrees(info["eps_rad"][0]))
     trace["eps_cmd_deg"].append(math.degrees(info["eps_cmd_rad"][0]))
     trace["theta_meas_deg"].append(math.degrees(info["theta_meas_rad"][0]))
+    trace["eps_dot_deg_s"].append(math.degrees(info["eps_dot_rad_s"][0]))
 
 
-def linear_loop_stable(controller: Any, env: Any) -> bool | None:
-    """Closed-loop stability of a bound linear controller on the env's nominal model, sampled
-    at the env's control period; None for controllers that are not linear."""
+def linear_verdict(controller: Any, env: Any) -> dict[str, Any] | None:
+    """The bound linear controller's closed loop, unlimited, sampled at the env's control period:
+    stable on the nominal model, and on how many of the dispersion pool's models (member 0, the
+    nominal, included). None for a controller that is not linear (a trained policy)."""
+    core = env.unwrapped.core
+    stable = [_loop_stable(controller, member, core.control_settings.dt_s) for member in core.members]
+    if stable[0] is None:
+        return None
+    return {"nominal": bool(stable[0]), "stable_models": int(sum(bool(v) for v in stable)), "models": len(stable)}
+
+
+def _loop_stable(controller: Any, member: Any, dt_s: float) -> bool | None:
     from baselines.filtered_pd import FilteredPDController, closed_loop_is_stable
     from baselines.lqg import LQGController, closed_loop_spectral_radius
     from baselines.pd import PDController
 
-    core = env.unwrapped.core
     if isinstance(controller, LQGController) and controller.gains is not None:
-        simulator = core.simulator
-        return closed_loop_spectral_radius(controller.gains, simulator.phi, simulator.gamma[:, 0], core.model.C) < 1.0
+        simulator = member.simulator
+        return closed_loop_spectral_radius(controller.gains, simulator.phi, simulator.gamma[:, 0], member.model.C) < 1.0
     if isinstance(controller, PDController):
-        gains, shaping = (controller.kp, controller.kd_s), None
-    elif isinstance(controller, FilteredPDController):
-        gains, shaping = (controller.design.kp, controller.design.kd_s), controller.design.discrete_filter()
-    else:
-        return None
-    return closed_loop_is_stable(core.model, gains[0], gains[1], shaping, core.control_settings.dt_s)
+        return closed_loop_is_stable(member.model, controller.kp, controller.kd_s, None, dt_s)
+    if isinstance(controller, FilteredPDController):
+        design = controller.design
+        return closed_loop_is_stable(member.model, design.kp, design.kd_s, design.discrete_filter(), dt_s)
+    return None
 
 
 def summarise(batch: EpisodeBatch) -> dict[str, Any]:
-    """Mean and 95 % CI of every metric over the stable episodes; Wilson CI of the stable fraction."""
-    n, k = batch.stable.size, int(batch.stable.sum())
-    summary: dict[str, Any] = {"episodes": n, "stable": k, "stable_fraction": k / n, "stable_ci95": list(_wilson(k, n))}
+    """One controller on one scenario: successes (Wilson interval unless deterministic), the
+    score, failures by kind, and each metric over the successful episodes with their number n."""
+    n, k = batch.success.size, int(batch.success.sum())
+    summary: dict[str, Any] = {
+        "episodes": n,
+        "deterministic": batch.deterministic,
+        "horizon_s": batch.horizon_s,
+        "successes": k,
+        "success_rate": k / n,
+        "success_ci95": None if batch.deterministic else list(wilson(k, n)),
+        "score": _mean_ci(batch.score),
+        "failures": {kind: int(np.sum(batch.failure == kind)) for kind in ("diverged", "break_up")},
+        "median_failure_time_s": _median_or_none(batch.failure_time_s[np.isfinite(batch.failure_time_s)]),
+        "linear": batch.linear,
+        "episode_scores": batch.score.tolist(),
+    }
     for key, values in batch.metrics.items():
-        summary[key] = _mean_ci(values[batch.stable])
+        summary[key] = {**_mean_ci(values[batch.success]), "n": k}
     return summary
 
 
+def _median_or_none(values: np.ndarray) -> float | None:
+    return float(np.median(values)) if values.size else None
+
+
 def _mean_ci(values: np.ndarray) -> dict[str, float]:
+    """Mean and the half-width of its 95 % Student t interval (nan for one value: no interval)."""
+    values = values[np.isfinite(values)] if values.size else values
     if values.size == 0:
         return {"mean": math.nan, "ci95": math.nan}
     if values.size == 1:
@@ -174,71 +289,205 @@ def _mean_ci(values: np.ndarray) -> dict[str, float]:
     return {"mean": float(values.mean()), "ci95": float(half)}
 
 
-def _wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """The Wilson score interval of k successes in n trials (95 % for z = 1.96)."""
     p = k / n
     centre = (p + z**2 / (2 * n)) / (1 + z**2 / n)
     half = z * math.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / (1 + z**2 / n)
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
+def iqm(values: np.ndarray) -> float:
+    """Interquartile mean: the mean of the middle 50 % (scipy's trim_mean, 25 % cut each side)."""
+    return float(scipy.stats.trim_mean(np.asarray(values, dtype=float), 0.25))
+
+
+def stratified_iqm_ci(groups: list[np.ndarray], seed: int = 0, resamples: int = BOOTSTRAP_RESAMPLES) -> tuple[float, float]:
+    """95 % percentile-bootstrap interval of the IQM of all values, resampling each group (a
+    scenario's episodes) with replacement within itself (stratified, as rliable does)."""
+    rng = np.random.default_rng(seed)
+    estimates = np.empty(resamples)
+    for r in range(resamples):
+        estimates[r] = iqm(np.concatenate([group[rng.integers(0, group.size, group.size)] for group in groups]))
+    low, high = np.percentile(estimates, [2.5, 97.5])
+    return float(low), float(high)
+
+
+def aggregate(by_scenario: dict[str, dict[str, Any]], controller: str) -> dict[str, Any]:
+    """One controller over a set of scenarios: the pooled success rate with its Wilson interval
+    (a deterministic case counts once), and the IQM of the episode scores with a stratified
+    bootstrap interval."""
+    summaries = [cases[controller] for cases in by_scenario.values() if controller in cases]
+    k = sum(summary["successes"] for summary in summaries)
+    n = sum(summary["episodes"] for summary in summaries)
+    groups = [np.asarray(summary["episode_scores"], dtype=float) for summary in summaries]
+    everything = np.concatenate(groups)
+    return {
+        "scenarios": len(summaries),
+        "episodes": n,
+        "successes": k,
+        "success_rate": k / n,
+        "success_ci95": list(wilson(k, n)),
+        "score": {"iqm": iqm(everything), "ci95": list(stratified_iqm_ci(groups))},
+    }
+
+
+def observes(controller: Any) -> str:
+    """What the controller observes, for the table (its ``observes`` attribute, else the RL default)."""
+    return str(getattr(controller, "observes", "the sensed observation"))
+
+
 def run_benchmark(
-    controllers: list[Controller], scenarios: dict[str, dict[str, Any]], n_episodes: int, seed: int = 1000, progress: bool = True
+    controllers: list[Controller],
+    splits: dict[str, dict[str, dict[str, Any]]],
+    n_episodes: int,
+    seed: int = 1000,
+    progress: bool = True,
+    horizon_s: float = HORIZON_S,
 ) -> dict[str, Any]:
-    """Every controller on every scenario; returns {scenario: {controller: summary}} plus traces."""
-    results: dict[str, Any] = {"scenarios": {}, "traces": {}, "n_episodes": n_episodes, "seed": seed}
+    """Every controller on every scenario of each split; returns per-scenario summaries, per
+    controller and split aggregates, and traces for the plots."""
+    from tqdm import tqdm
+
+    results: dict[str, Any] = {
+        "n_episodes": n_episodes,
+        "seed": seed,
+        "horizon_s": horizon_s,
+        "splits": {name: list(scenarios) for name, scenarios in splits.items()},
+        "scenarios": {},
+        "traces": {},
+        "controllers": {},
+    }
     start = time.perf_counter()
-    total = len(scenarios) * len(controllers)
-    done = 0
+    scenarios = {name: options for split in splits.values() for name, options in split.items()}
+    bar = tqdm(total=len(scenarios) * len(controllers), desc="benchmark", unit="case", disable=not progress)
     for scenario_index, (name, options) in enumerate(scenarios.items()):
         results["scenarios"][name] = {}
         results["traces"][name] = {}
         for controller in controllers:
-            batch = run_episodes(controller, options, n_episodes, seed + 1000 * scenario_index)
-            summary = summarise(batch)
-            summary["linear_loop_stable"] = batch.linear_loop_stable
-            results["scenarios"][name][controller.name] = summary
+            bar.set_postfix_str(f"{name} | {controller.name}"[:60])
+            batch = run_episodes(controller, options, n_episodes, seed + 1000 * scenario_index, horizon_s)
+            results["scenarios"][name][controller.name] = summarise(batch)
             results["traces"][name][controller.name] = {key: values.tolist() for key, values in batch.trace.items()}
-            done += 1
-            if progress:
-                elapsed = time.perf_counter() - start
-                print(
-                    f"[{done}/{total}] {name} | {controller.name}: stable {batch.stable.sum()}/{n_episodes} ({elapsed:.0f} s)",
-                    flush=True,
-                )
+            bar.update()
+    bar.close()
+    for controller in controllers:
+        results["controllers"][controller.name] = {
+            "observes": observes(controller),
+            "horizon_s": horizon_s,
+            **{
+                split: aggregate({name: results["scenarios"][name] for name in names}, controller.name)
+                for split, names in results["splits"].items()
+            },
+        }
     results["wall_time_s"] = time.perf_counter() - start
     return results
 
 
-def markdown_table(results: dict[str, Any], metrics: tuple[str, ...] = tuple(METRICS)) -> str:
-    controllers = list(next(iter(results["scenarios"].values())))
+RATIONALE = """\
+## The splits, and why
+
+**train** is all that training may draw from: the 24 cases of the matrix {rigid, flexible,
+flexible + sloshing (the paper's lowered-stiffness method), flexible + spring-mass sloshing} x
+{ideal centre-of-mass sensors, gyros at the vehicle file's 21.5 m} x {no, moderate (1.73 m/s),
+severe (6 m/s) turbulence}, each with random steps (uniform +/-4 deg, onsets 0-2 s) on a pool of
+16 dispersed models (dispersion 1: qbar +/-20 %, thrust +/-10 %, C_Na +/-10 %, C_ma +/-20 %,
+Young's moduli +/-20 %, servo frequency +/-10 %, structural damping x2^+/-1; pool seed 0).
+Training's periodic evaluation, on which a policy is chosen, flies these cases on seeds of its
+own: the validation part of train. Here the train split measures in-distribution performance.
+
+**test** is never seen in training. It holds what a flight-control engineer checks before
+trusting a law tuned on the train set, on the default vehicle (flexible, spring-mass sloshing,
+gyros at 21.5 m, moderate turbulence, nominal model) unless a case says otherwise:
+- the paper's 2 deg step on its figure cases (Figs. 8, 9, 10, 13, 15), nominal models;
+- command shapes: steps of +0.5 and +1 deg (precision, small-signal limit cycles), +4 and
+  +5 deg (saturation; 5 deg lies beyond training's +/-4), -2 and -4 deg (symmetry), a 2 deg/s
+  ramp to 4 deg (a guidance-like command, as a 0.1 deg staircase) and a +/-2 deg doublet (a
+  reversal);
+- sensor placement: gyros at 12, 17 and 25 m, where the bending modes' slopes, and so the phase
+  of the bending the gyros feed back, differ from 21.5 m;
+- turbulence of sigma_w 3.5 m/s (between moderate and severe) and 9 m/s (1.5x severe);
+- sensor errors: a 0.5 deg bias (misalignment) and 0.1 deg noise (both channels alike: the env
+  applies one value to the angle in rad and to the rate in rad/s);
+- model error: a dispersion pool of other draws (seed 101) and one 1.5x wider (seed 202);
+- the actuator: a 30 deg/s rate limit (nominal 100 deg/s) with a 4 deg step, so the limit is reached.
+
+Every episode lasts 60 s (10 s hid a policy that diverges at 40 s).
+"""
+
+SHOWN = ("rms_error_deg", "overshoot_pct", "peak_actuator_moment_n_m", "peak_deflection_mm", "rate_limit_time_s")
+
+
+def markdown_table(results: dict[str, Any], metrics: tuple[str, ...] = SHOWN) -> str:
+    """The benchmark as Markdown: per split, each controller's aggregate, then every case."""
+    horizon = results["horizon_s"]
     lines = [
-        f"# flexlaunch benchmark: {results['n_episodes']} episodes per scenario, 2 deg step",
+        f"# flexlaunch benchmark: {horizon:g} s episodes, {results['n_episodes']} seeded episodes per case",
         "",
-        "Mean +/- 95 % CI over the stable episodes; 'stable' is the fraction of episodes that neither diverged "
-        "nor broke up (Wilson 95 % interval in brackets). Same turbulence seeds for every controller.",
+        "Success: neither diverged nor broke up within the horizon (k/n, Wilson 95 % interval). Score: the mean "
+        "per-step cost of the RL reward over the horizon, each step after a failure at the cost of the divergence "
+        "bound (lower is better). Metrics: mean +/- 95 % CI over the successful episodes (n of them). A deterministic "
+        "case (no turbulence, no noise, one model) runs once: no interval. Linear: the linear controllers' "
+        "unlimited closed loop on the nominal model, and on the models of the case's dispersion pool.",
         "",
-        "'linear loop' is the closed-loop stability of the linear controllers on the nominal sampled linear "
-        "model; a slowly growing mode can stay inside the 30 deg divergence bound for the 10 s episode.",
-        "",
-        "| scenario | controller | stable | linear loop | " + " | ".join(METRICS[m] for m in metrics) + " |",
-        "|---|---|---|---|" + "---:|" * len(metrics),
+        RATIONALE,
     ]
-    for scenario, by_controller in results["scenarios"].items():
-        for controller in controllers:
-            summary = by_controller[controller]
-            low, high = summary["stable_ci95"]
-            linear = summary.get("linear_loop_stable")
-            linear_text = "-" if linear is None else ("stable" if linear else "UNSTABLE")
-            cells = [f"{summary['stable_fraction']:.2f} [{low:.2f}, {high:.2f}]", linear_text]
-            cells += [_format_cell(summary[m]) for m in metrics]
-            lines.append(f"| {scenario} | {controller} | " + " | ".join(cells) + " |")
+    for split, names in results["splits"].items():
+        lines += [
+            f"## {split} split ({len(names)} cases)",
+            "",
+            "| controller | observes | success | score, IQM [95 % CI] |",
+            "|---|---|---|---|",
+        ]
+        for controller, summary in results["controllers"].items():
+            part = summary[split]
+            low, high = part["success_ci95"]
+            score_low, score_high = part["score"]["ci95"]
+            lines.append(
+                f"| {controller} | {summary['observes']} | {part['successes']}/{part['episodes']} = "
+                f"{part['success_rate']:.3f} [{low:.3f}, {high:.3f}] | {part['score']['iqm']:.3g} "
+                f"[{score_low:.3g}, {score_high:.3g}] |"
+            )
+        lines += [
+            "",
+            "| case | controller | success | score | linear | " + " | ".join(METRICS[m] for m in metrics) + " |",
+            "|---|---|---|---|---|" + "---:|" * len(metrics),
+        ]
+        for name in names:
+            for controller, summary in results["scenarios"][name].items():
+                lines.append(f"| {name} | {controller} | " + " | ".join(_case_cells(summary, metrics)) + " |")
+        lines.append("")
     return "\n".join(lines) + "\n"
 
 
+def _case_cells(summary: dict[str, Any], metrics: tuple[str, ...]) -> list[str]:
+    k, n = summary["successes"], summary["episodes"]
+    if summary["success_ci95"] is None:
+        success = f"{k}/{n} (deterministic)"
+    else:
+        low, high = summary["success_ci95"]
+        success = f"{k}/{n} [{low:.2f}, {high:.2f}]"
+    if k < n:
+        failures = ", ".join(f"{count} {kind}" for kind, count in summary["failures"].items() if count)
+        success += f"; {failures}, median at {summary['median_failure_time_s']:.1f} s"
+    linear = summary["linear"]
+    linear_text = (
+        "-"
+        if linear is None
+        else (
+            ("stable" if linear["nominal"] else "UNSTABLE")
+            + (f", {linear['stable_models']}/{linear['models']} models" if linear["models"] > 1 else "")
+        )
+    )
+    cells = [success, _format_cell(summary["score"]), linear_text]
+    cells += [_format_cell(summary[m]) + (f" (n {summary[m]['n']})" if summary[m]["n"] != n else "") for m in metrics]
+    return cells
+
+
 def _format_cell(value: dict[str, float]) -> str:
-    if math.isnan(value["mean"]):
+    if value["mean"] is None or math.isnan(value["mean"]):
         return "-"
-    if math.isnan(value["ci95"]):
+    if value["ci95"] is None or math.isnan(value["ci95"]):
         return f"{value['mean']:.3g}"
     return f"{value['mean']:.3g} +/- {value['ci95']:.2g}"
 

@@ -74,6 +74,7 @@ class FilteredPDController:
     design: FilterDesign = field(default_factory=FilterDesign)
     max_deflection_rad: float | None = None  # the env's action scale, set by for_env
     name: str = "filtered PD (bending filter + low-pass)"
+    observes: str = "sensed pitch error and rate, filtered"
 
     def __post_init__(self) -> None:
         self._A, self._B, self._C, self._D = self.design.discrete_filter()

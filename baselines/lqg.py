@@ -78,6 +78,7 @@ class LQGController:
     design: LQGDesign = LQGDesign()
     gains: LQGGains | None = None
     name: str = "LQG (integral, anti-windup)"
+    observes: str = "sensed pitch and rate, its previous command; the nominal linear model, limits and gust level"
 
     def for_env(self, env: Any) -> LQGController:
         """Gains for the env's nominal model, limits, control period, turbulence and reward."""

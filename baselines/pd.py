@@ -27,6 +27,7 @@ class PDController:
     kd_s: float = 0.9
     max_deflection_rad: float | None = None  # the env's action scale, set by for_env
     name: str = "PD (paper, Kp 2.8, Kd 0.9 s)"
+    observes: str = "sensed pitch error and rate"
 
     def for_env(self, env: Any) -> PDController:
         """This law scaled to the env's action: eps_max from ``env.unwrapped.control_settings``."""

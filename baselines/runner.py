@@ -5,11 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from baselines.benchmark import markdown_table, run_benchmark, write_outputs
+from baselines.benchmark import HORIZON_S, run_benchmark, write_outputs
 from baselines.filtered_pd import FilteredPDController
 from baselines.lqg import LQGController
 from baselines.pd import PDController
-from flexlaunch_env.sim.scenarios import benchmark_scenarios, figure_cases
+from flexlaunch_env.sim.scenarios import SPLITS, figure_cases, split
 
 # The final model of the shipped training run (no checkpoint selection on benchmark seeds).
 SHIPPED_POLICY = Path(__file__).resolve().parent.parent / "training" / "policies" / "ppo" / "final_model.zip"
@@ -49,18 +49,32 @@ def run_benchmark_command(
     policy: Path | None,
     with_rl: bool,
     rerun_path: Path | None = None,
+    split_name: str = "all",
 ) -> int:
-    scenarios = benchmark_scenarios()
-    if quick:
-        scenarios = {name: scenarios[name] for name in figure_cases().values()}
+    names = SPLITS if split_name == "all" else (split_name,)
+    splits = {name: split(name) for name in names}  # raises on an unknown split, before any work
+    if quick:  # the paper's figure cases of the test split
+        splits = {"test": {name: split("test")[name] for name in figure_cases().values()}}
     n_episodes = episodes if episodes is not None else (QUICK_EPISODES if quick else DEFAULT_EPISODES)
     if n_episodes < 2:
         raise ValueError(f"--episodes must be at least 2 for a confidence interval, got {n_episodes}")
     chosen = controllers(policy, with_rl)
-    print(f"benchmark: {len(chosen)} controllers x {len(scenarios)} scenarios x {n_episodes} episodes -> {out_dir}", flush=True)
-    results = run_benchmark(chosen, scenarios, n_episodes)
+    cases = sum(len(scenarios) for scenarios in splits.values())
+    print(
+        f"benchmark: {len(chosen)} controllers x {cases} cases ({', '.join(splits)}) x {n_episodes} episodes"
+        f" of {HORIZON_S:g} s -> {out_dir}",
+        flush=True,
+    )
+    results = run_benchmark(chosen, splits, n_episodes)
     paths = write_outputs(results, out_dir, json_path)
-    print(markdown_table(results, ("rms_error_deg", "peak_actuator_moment_n_m", "peak_deflection_mm")))
+    for name in splits:
+        for controller, summary in results["controllers"].items():
+            part = summary[name]
+            low, high = part["score"]["ci95"]
+            print(
+                f"{name:5s} | {controller}: success {part['successes']}/{part['episodes']}, score IQM"
+                f" {part['score']['iqm']:.3g} [{low:.3g}, {high:.3g}]"
+            )
     print("wrote " + ", ".join(str(path) for path in paths))
     if rerun_path is not None:
         record_figure_cases(chosen, rerun_path)
@@ -73,7 +87,7 @@ def record_figure_cases(chosen: list[Any], path: Path) -> None:
 
     from flexlaunch_env.tools.view import entity_name, record_episode
 
-    scenarios = benchmark_scenarios()
+    scenarios = split("test")
     recording = rr.RecordingStream("flexlaunch_benchmark")
     path.parent.mkdir(parents=True, exist_ok=True)
     recording.save(path)

@@ -212,4 +212,4 @@ def test_benchmark_binds_every_controller_to_its_scenario(tmp_path):
     assert settings.x_gyro_m == 12.0 and settings.dt_s == pytest.approx(0.02)
     assert settings.action_scale_rad == pytest.approx(math.radians(3.0))
     assert batch.trace["eps_cmd_deg"][0] == pytest.approx(2.8 * 0.5, rel=1e-5)
-    assert batch.linear_loop_stable is True
+    assert batch.linear == {"nominal": True, "stable_models": 1, "models": 1}

@@ -10,9 +10,9 @@ from baselines.lqg import LQGController, broken_loop, closed_loop_spectral_radiu
 from baselines.pd import PDController
 from flexlaunch_env.env import FlexLaunchVectorEnv, bind_controller
 from flexlaunch_env.model.layout import SensedObservation
-from flexlaunch_env.sim.scenarios import benchmark_scenarios
+from flexlaunch_env.sim.scenarios import matrix_cases
 
-COMBINATIONS = {name: options for name, options in benchmark_scenarios().items() if options["turbulence"] == "none"}
+COMBINATIONS = {name: options for name, options in matrix_cases().items() if options["turbulence"] == "none"}
 
 
 def _bound(**options):

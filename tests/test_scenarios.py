@@ -1,4 +1,4 @@
-"""The one scenario registry: presets, benchmark matrix and training mixture come from it."""
+"""The one scenario registry: presets, the benchmark's splits and the training mixture come from it."""
 
 from __future__ import annotations
 
@@ -10,10 +10,11 @@ from flexlaunch_env.sim import scenarios
 from flexlaunch_env.sim.scenarios import (
     REGISTRY,
     Scenario,
-    benchmark_scenarios,
     figure_cases,
+    matrix_cases,
     presets,
     register,
+    split,
     training_mixture,
 )
 
@@ -25,18 +26,53 @@ PRESET_NAMES = [
 ]  # fmt: skip
 VEHICLES = ["rigid", "flexible", "flexible+slosh(paper)", "flexible+slosh(spring-mass)"]
 # The names docs/benchmark.md reports, in its order.
-BENCHMARK_NAMES = [f"{v}/{s}/{t}" for v in VEHICLES for s in ("ideal", "gyro@21.5m") for t in ("none", "moderate", "severe")]
+MATRIX_NAMES = [f"{v}/{s}/{t}" for v in VEHICLES for s in ("ideal", "gyro@21.5m") for t in ("none", "moderate", "severe")]
+TEST_NAMES = [
+    "fig8", "fig9", "fig10", "fig13", "fig15",
+    "step +0.5 deg", "step +1 deg", "step +4 deg", "step +5 deg", "step -2 deg", "step -4 deg",
+    "ramp 2 deg/s to 4 deg", "doublet +/-2 deg", "gyro@12m", "gyro@17m", "gyro@25m", "sigma_w 3.5 m/s", "sigma_w 9 m/s",
+    "sensor bias 0.5 deg", "sensor noise 0.1 deg", "dispersion, unseen pool", "dispersion x1.5",
+    "rate limit 30 deg/s, 4 deg step",
+]  # fmt: skip
 
 
-def test_presets_and_benchmark_names_are_the_documented_ones():
+def test_presets_and_split_names_are_the_documented_ones():
     assert list(presets()) == PRESET_NAMES
-    assert list(benchmark_scenarios()) == BENCHMARK_NAMES
-    assert benchmark_scenarios()["flexible+slosh(spring-mass)/gyro@21.5m/severe"] == {
+    assert list(matrix_cases()) == MATRIX_NAMES
+    assert list(split("train")) == [f"train/{name}" for name in MATRIX_NAMES]
+    assert list(split("test")) == [f"test/{name}" for name in TEST_NAMES]
+    assert list(split("all")) == [*split("train"), *split("test")]
+    assert split("train")["train/flexible+slosh(spring-mass)/gyro@21.5m/severe"] == {
         "n_bending_modes": 4,
         "sloshing": "mechanical",
         "sensor": "gyro",
         "turbulence": "severe",
+        "command": "random_step",
+        "dispersion": 1.0,
     }
+    with pytest.raises(ValueError, match=r"split = 'validation'; choose one of \('train', 'test', 'all'\)"):
+        split("validation")
+
+
+def test_the_splits_share_no_scenario():
+    """No test case flies what training draws from: no name and no set of options in common,
+    and every test case differs from every train case in its command, its model pool or its
+    plant (the train split always draws random steps from dispersion pool 0)."""
+    train, test = split("train"), split("test")
+    assert not set(train) & set(test)
+    train_options = [dict(options) for options in train.values()]
+    for name, options in test.items():
+        assert options not in train_options, name
+        assert options.get("command", "step") != "random_step", name
+    assert all(options in train_options for options in training_mixture())  # training draws from train only
+
+
+def test_every_test_case_builds_and_the_ramp_reaches_its_end():
+    """Each test case makes an env; the ramp's staircase rises 0.1 deg every 0.05 s to 4 deg."""
+    for options in split("test").values():
+        gym.make("FlexLaunch-v1", **options).reset(seed=0)
+    ramp = split("test")["test/ramp 2 deg/s to 4 deg"]["command_schedule"]
+    assert len(ramp) == 40 and ramp[0] == (0.0, 0.1) and ramp[-1] == (1.95, 4.0)
 
 
 def test_figure_presets_fly_spring_mass_sloshing_with_paper_twins():
@@ -52,15 +88,16 @@ def test_figure_presets_fly_spring_mass_sloshing_with_paper_twins():
 
 
 def test_figure_cases_and_training_mixture():
-    """The responses plot draws five benchmark cases in figure order; training draws every
-    benchmark case with random steps and dispersions."""
+    """The responses plot draws the five figure cases of the test split in figure order;
+    training draws every train case with random steps and dispersions."""
     assert figure_cases() == {
-        "Fig. 8 (rigid, moderate)": "rigid/ideal/moderate",
-        "Fig. 9 (flexible, severe)": "flexible/ideal/severe",
-        "Fig. 10 (+ spring-mass sloshing, severe)": "flexible+slosh(spring-mass)/ideal/severe",
-        "Fig. 13 (gyro 21.5m, moderate)": "flexible/gyro@21.5m/moderate",
-        "Fig. 15 (gyro + spring-mass sloshing, moderate)": "flexible+slosh(spring-mass)/gyro@21.5m/moderate",
+        "Fig. 8 (rigid, moderate)": "test/fig8",
+        "Fig. 9 (flexible, severe)": "test/fig9",
+        "Fig. 10 (+ spring-mass sloshing, severe)": "test/fig10",
+        "Fig. 13 (gyro 21.5m, moderate)": "test/fig13",
+        "Fig. 15 (gyro + spring-mass sloshing, moderate)": "test/fig15",
     }
+    assert split("test")["test/fig15"] == presets()["fig15"]
     mixture = training_mixture(0.5, episode_length_s=5.0)
     assert len(mixture) == 24
     assert mixture[0] == {
@@ -87,7 +124,7 @@ def test_registry_rejects_duplicates_bad_sets_and_unknown_sets():
         register(Scenario("fig8", {}, frozenset({"preset"})))
     with pytest.raises(ValueError, match="sets must be a collection of set names, got 'benchmark'"):
         Scenario("x", {}, "benchmark")
-    with pytest.raises(ValueError, match=r"no scenario set 'held-out'; sets: \['benchmark', 'preset'\]"):
+    with pytest.raises(ValueError, match=r"no scenario set 'held-out'; sets: \['preset', 'test', 'train'\]"):
         scenarios.scenario_set("held-out")
     with pytest.raises(TypeError):
         REGISTRY["fig8"].options["sloshing"] = "paper"

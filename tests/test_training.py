@@ -97,8 +97,12 @@ def test_benchmark_quick_writes_outputs(tmp_path):
     out = tmp_path / "bench"
     assert main(["benchmark", "--quick", "--out", str(out)]) == 0
     results = json.loads((out / "benchmark.json").read_text())
-    assert len(results["scenarios"]) == 5
+    assert len(results["scenarios"]) == 5 and results["horizon_s"] == 60.0
     controllers = set(next(iter(results["scenarios"].values())))
-    assert any(name.startswith("RL") for name in controllers) and len(controllers) == 3
-    for name in ("benchmark.md", "responses.png", "stability.png", "actuator_moment.png", "deflection.png"):
+    assert any(name.startswith("RL") for name in controllers) and any(name.startswith("LQG") for name in controllers)
+    assert len(controllers) == 4
+    for summary in results["controllers"].values():  # the fields issue #14 names, per controller
+        assert {"observes", "horizon_s", "test"} <= set(summary)
+        assert {"success_rate", "success_ci95", "score"} <= set(summary["test"]) and "iqm" in summary["test"]["score"]
+    for name in ("benchmark.md", "responses.png", "aggregates.png", "success_test.png", "score_test.png"):
         assert (out / name).is_file(), name

@@ -20,6 +20,7 @@ class SB3Policy:
         self.frame_stack = frame_stack
         self.observation_scale = np.asarray(observation_scale, dtype=np.float32)
         self.name = name
+        self.observes = f"the last {frame_stack} sensed observations (error, rate, command, previous action)"
 
     @classmethod
     def load(cls, path: str | Path, name: str | None = None) -> SB3Policy:

@@ -1,9 +1,9 @@
 """``flexlaunch train``: Stable-Baselines3 (PPO, SAC) on the randomised FlexLaunch mixture.
 
 Configs are YAML in the rl-baselines3-zoo style (``training/configs``). Training runs on the
-batched SB3 adapter over all 24 benchmark cases with random steps and model dispersions; a
-separate evaluation env (the benchmark's fixed 2 deg step, nominal models, other seeds) scores
-the policy periodically and keeps the best. Outputs in ``--out``: ``final_model.zip``,
+batched SB3 adapter over the benchmark's train split (24 cases, random steps, model
+dispersions); a separate evaluation env flies the same split on seeds of its own (the
+validation part: the test split is never seen) and keeps the best. Outputs in ``--out``: ``final_model.zip``,
 ``best_model.zip``, ``checkpoints/``, ``progress.csv`` (SB3 logger), ``evaluations.npz``,
 ``metadata.json`` (command, seed, wall time, versions, frame stack, observation scale) and
 ``learning_curve.png``.
@@ -111,7 +111,7 @@ def train(
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
     from stable_baselines3.common.logger import configure
 
-    from flexlaunch_env.sim.scenarios import benchmark_scenarios, training_mixture
+    from flexlaunch_env.sim.scenarios import training_mixture
 
     config = load_config(config_path, algo)
     total = int(timesteps if timesteps is not None else config["n_timesteps"])
@@ -119,7 +119,7 @@ def train(
     torch.manual_seed(seed)
     scenarios = training_mixture(config["dispersion"], **config["env_kwargs"])
     env = build_env(scenarios, config["envs_per_scenario"], config["frame_stack"], seed)
-    evaluation = list(benchmark_scenarios().values())
+    evaluation = scenarios  # validation: the train split again, on seeds of its own (never the test split)
     eval_env = build_env(evaluation, config["eval_episodes_per_scenario"], config["frame_stack"], seed + 100_000)
     algorithm = {"ppo": PPO, "sac": SAC}[algo]
     model = algorithm(

@@ -1,14 +1,24 @@
-"""One registry of scenarios: the paper's figure presets, the benchmark matrix, the training mixture.
+"""One registry of scenarios: the paper's figure presets and the benchmark's two splits.
 
 As dm_control's ``suite.SUITE`` collects every task in one place, ``REGISTRY`` holds every
 named scenario of this project: a name, the env options that make it (``config.EnvConfig``), the
 sets it belongs to and the paper figure it stands for. ``gym.make("FlexLaunch-v1", preset=...)``
-takes the ``preset`` set, ``flexlaunch benchmark`` the ``benchmark`` set, ``flexlaunch train``
-draws its mixture from the ``benchmark`` set (``training_mixture``). No gymnasium here.
+takes the ``preset`` set. The benchmark has two splits that share no scenario:
+- ``train``: all that training may draw from. The 24 cases of the matrix {rigid, flexible,
+  + sloshing (paper's method), + sloshing (spring-mass)} x {ideal sensors, gyros} x {no,
+  moderate, severe turbulence}, each with random steps of up to +/-4 deg and a pool of
+  dispersed models (``training_mixture``). Training's periodic evaluation (the validation
+  part, on which a policy is chosen) flies these with seeds of its own.
+- ``test``: never seen in training: fixed commands (the paper's 2 deg step on its figure
+  cases, steps of 0.5 to 5 deg and negative ones, a ramp, a doublet), gyro stations from 12 to
+  25 m, other turbulence intensities, sensor bias and noise, models from unseen and wider
+  dispersion pools, and a slower servo that reaches its rate limit.
+No gymnasium here.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -16,7 +26,8 @@ from typing import Any
 
 from flexlaunch_env.model.vehicle import load_vehicle
 
-PRESET, BENCHMARK = "preset", "benchmark"
+PRESET, TRAIN, TEST = "preset", "train", "test"
+SPLITS = (TRAIN, TEST)
 
 
 @dataclass(frozen=True)
@@ -94,9 +105,10 @@ def _register_figure_presets() -> None:
 
 
 # --------------------------------------------------------------------------------------
-# The benchmark matrix: {rigid, flexible, + sloshing (paper's method), + sloshing (spring-mass)}
-# x {ideal sensors, gyros} x {no, moderate, severe turbulence}, the paper's 2 deg step. Gyros sit
-# where the vehicle file puts them (sensors.gyro_x_m); the label says where.
+# The matrix: {rigid, flexible, + sloshing (paper's method), + sloshing (spring-mass)}
+# x {ideal sensors, gyros} x {no, moderate, severe turbulence}. Gyros sit where the vehicle file
+# puts them (sensors.gyro_x_m); the label says where. The train split flies it with random steps
+# and dispersed models.
 
 GYRO_LABEL = f"gyro@{load_vehicle().gyro_x_m:g}m"
 _VEHICLES: dict[str, dict[str, Any]] = {
@@ -107,28 +119,72 @@ _VEHICLES: dict[str, dict[str, Any]] = {
 }
 _SENSORS: dict[str, dict[str, Any]] = {"ideal": {"sensor": "ideal"}, GYRO_LABEL: {"sensor": "gyro"}}
 _TURBULENCE = ("none", "moderate", "severe")
-# Benchmark cases that stand for a paper figure (the responses plot draws them).
-_BENCHMARK_FIGURES = {
-    "rigid/ideal/moderate": ("Fig. 8", "Fig. 8 (rigid, moderate)"),
-    "flexible/ideal/severe": ("Fig. 9", "Fig. 9 (flexible, severe)"),
-    "flexible+slosh(spring-mass)/ideal/severe": ("Fig. 10", "Fig. 10 (+ spring-mass sloshing, severe)"),
-    f"flexible/{GYRO_LABEL}/moderate": ("Fig. 13", f"Fig. 13 ({GYRO_LABEL.replace('@', ' ')}, moderate)"),
-    f"flexible+slosh(spring-mass)/{GYRO_LABEL}/moderate": ("Fig. 15", "Fig. 15 (gyro + spring-mass sloshing, moderate)"),
+TRAINING_DISTRIBUTION = {"command": "random_step", "dispersion": 1.0}  # random steps (+/-4 deg), dispersion pool 0
+
+
+def matrix_cases() -> dict[str, dict[str, Any]]:
+    """The 24 (vehicle, sensor, turbulence) cases, bare (the paper's 2 deg step, nominal model), by name."""
+    return {
+        f"{vehicle}/{sensor}/{turbulence}": {**vehicle_options, **sensor_options, "turbulence": turbulence}
+        for vehicle, vehicle_options in _VEHICLES.items()
+        for sensor, sensor_options in _SENSORS.items()
+        for turbulence in _TURBULENCE
+    }
+
+
+def _register_train_split() -> None:
+    for name, options in matrix_cases().items():
+        register(Scenario(f"train/{name}", {**options, **TRAINING_DISTRIBUTION}, frozenset({TRAIN})))
+
+
+# --------------------------------------------------------------------------------------
+# The test split. Unless a case says otherwise: the default vehicle (flexible, spring-mass
+# sloshing, gyros at the vehicle file's station), moderate turbulence, the nominal model.
+
+_BASE = {"n_bending_modes": 4, "sloshing": "mechanical", "sensor": "gyro", "turbulence": "moderate"}
+RAMP_DEG_S, RAMP_TO_DEG, RAMP_STAIR_S = 2.0, 4.0, 0.05  # a ramp as a staircase of 0.1 deg every 0.05 s
+_RAMP = tuple(
+    (round(k * RAMP_STAIR_S, 6), round((k + 1) * RAMP_DEG_S * RAMP_STAIR_S, 6))
+    for k in range(round(RAMP_TO_DEG / (RAMP_DEG_S * RAMP_STAIR_S)))
+)
+# The paper's figure cases in the test split, each with its plot title.
+_TEST_FIGURES = {
+    "fig8": ("Fig. 8", "Fig. 8 (rigid, moderate)"),
+    "fig9": ("Fig. 9", "Fig. 9 (flexible, severe)"),
+    "fig10": ("Fig. 10", "Fig. 10 (+ spring-mass sloshing, severe)"),
+    "fig13": ("Fig. 13", f"Fig. 13 ({GYRO_LABEL.replace('@', ' ')}, moderate)"),
+    "fig15": ("Fig. 15", "Fig. 15 (gyro + spring-mass sloshing, moderate)"),
 }
 
 
-def _register_benchmark() -> None:
-    for vehicle, vehicle_options in _VEHICLES.items():
-        for sensor, sensor_options in _SENSORS.items():
-            for turbulence in _TURBULENCE:
-                name = f"{vehicle}/{sensor}/{turbulence}"
-                figure, title = _BENCHMARK_FIGURES.get(name, (None, ""))
-                options = {**vehicle_options, **sensor_options, "turbulence": turbulence}
-                register(Scenario(name, options, frozenset({BENCHMARK}), figure, title))
+def _test_cases() -> dict[str, dict[str, Any]]:
+    cases: dict[str, dict[str, Any]] = {}
+    for amplitude in (0.5, 1.0, 4.0, 5.0, -2.0, -4.0):
+        cases[f"step {amplitude:+g} deg"] = {**_BASE, "pitch_command_deg": amplitude}
+    cases[f"ramp {RAMP_DEG_S:g} deg/s to {RAMP_TO_DEG:g} deg"] = {**_BASE, "command": "schedule", "command_schedule": _RAMP}
+    cases["doublet +/-2 deg"] = {**_BASE, "command": "schedule", "command_schedule": ((0.0, 2.0), (3.0, -2.0), (6.0, 0.0))}
+    for station in (12.0, 17.0, 25.0):
+        cases[f"gyro@{station:g}m"] = {**_BASE, "x_gyro_m": station}
+    for sigma in (3.5, 9.0):
+        cases[f"sigma_w {sigma:g} m/s"] = {**_BASE, "turbulence": sigma}
+    cases["sensor bias 0.5 deg"] = {**_BASE, "sensor_bias_rad": math.radians(0.5)}
+    cases["sensor noise 0.1 deg"] = {**_BASE, "sensor_noise_rad": math.radians(0.1)}
+    cases["dispersion, unseen pool"] = {**_BASE, "dispersion": 1.0, "dispersion_seed": 101}
+    cases["dispersion x1.5"] = {**_BASE, "dispersion": 1.5, "dispersion_seed": 202}
+    cases["rate limit 30 deg/s, 4 deg step"] = {**_BASE, "max_rate_deg_s": 30.0, "pitch_command_deg": 4.0}
+    return cases
+
+
+def _register_test_split() -> None:
+    for preset, (figure, title) in _TEST_FIGURES.items():
+        register(Scenario(f"test/{preset}", _FIGURES[preset][1], frozenset({TEST}), figure, title))
+    for name, options in _test_cases().items():
+        register(Scenario(f"test/{name}", options, frozenset({TEST})))
 
 
 _register_figure_presets()
-_register_benchmark()
+_register_train_split()
+_register_test_split()
 
 
 def presets() -> dict[str, dict[str, Any]]:
@@ -136,20 +192,24 @@ def presets() -> dict[str, dict[str, Any]]:
     return scenario_set(PRESET)
 
 
-def benchmark_scenarios() -> dict[str, dict[str, Any]]:
-    """Every (vehicle, sensor, turbulence) case with the paper's 2 deg step, by name."""
-    return scenario_set(BENCHMARK)
+def split(name: str) -> dict[str, dict[str, Any]]:
+    """The scenarios of a benchmark split, ``train`` or ``test``, or ``all`` of both."""
+    if name == "all":
+        return {**scenario_set(TRAIN), **scenario_set(TEST)}
+    if name not in SPLITS:
+        raise ValueError(f"split = {name!r}; choose one of {(*SPLITS, 'all')}")
+    return scenario_set(name)
 
 
 def figure_cases() -> dict[str, str]:
-    """Plot title -> benchmark scenario name, for the benchmark cases that stand for a paper figure,
-    in figure order."""
-    chosen = [scenario for scenario in REGISTRY.values() if BENCHMARK in scenario.sets and scenario.figure]
+    """Plot title -> test-split scenario name, for the cases that stand for a paper figure, in
+    figure order."""
+    chosen = [scenario for scenario in REGISTRY.values() if TEST in scenario.sets and scenario.figure]
     chosen.sort(key=lambda scenario: int(str(scenario.figure).split()[-1]))
     return {scenario.title: scenario.name for scenario in chosen}
 
 
 def training_mixture(dispersion: float = 1.0, **extra: Any) -> list[dict[str, Any]]:
-    """The benchmark's cases with random steps and model dispersions, for one policy that flies all."""
-    common = {"command": "random_step", "dispersion": dispersion, **extra}
-    return [{**options, **common} for options in benchmark_scenarios().values()]
+    """The train split's cases (random steps, dispersed models; ``dispersion`` scales the pool),
+    for one policy that flies all; ``extra`` options apply to every case."""
+    return [{**options, "dispersion": dispersion, **extra} for options in scenario_set(TRAIN).values()]

@@ -31,13 +31,19 @@ def _parser() -> argparse.ArgumentParser:
     speed.add_argument(
         "--rounds", type=_positive_int, default=10, help="interleaved timing rounds; each case's best counts (default 10)"
     )
-    bench = commands.add_parser("benchmark", help="PD, filtered PD and the shipped RL policy on the scenario matrix")
+    bench = commands.add_parser("benchmark", help="PD, filtered PD, LQG and the shipped RL policy on the train and test splits")
     bench.add_argument(
         "--out", type=Path, default=Path("results/benchmark"), help="output directory (default: results/benchmark)"
     )
     bench.add_argument("--json", type=Path, default=None, help="JSON file (default: OUT/benchmark.json)")
     bench.add_argument("--episodes", type=int, default=None, help="seeded episodes per scenario (default 20, quick 3)")
     bench.add_argument("--quick", action="store_true", help="the paper's five figure cases, 3 episodes: under a minute")
+    bench.add_argument(
+        "--split",
+        choices=["train", "test", "all"],
+        default="all",
+        help="which split's cases (default: all; see docs/benchmark.md)",
+    )
     bench.add_argument("--policy", type=Path, default=None, help="SB3 policy zip (default: the shipped policy)")
     bench.add_argument("--no-rl", action="store_true", help="leave the RL policy out")
     bench.add_argument("--rerun", type=Path, default=None, help="also record the paper's figure cases to this .rrd file")
@@ -63,7 +69,9 @@ def _parser() -> argparse.ArgumentParser:
 def _benchmark(args: argparse.Namespace) -> int:
     from baselines.runner import run_benchmark_command
 
-    return run_benchmark_command(args.out, args.json, args.episodes, args.quick, args.policy, not args.no_rl, args.rerun)
+    return run_benchmark_command(
+        args.out, args.json, args.episodes, args.quick, args.policy, not args.no_rl, args.rerun, args.split
+    )
 
 
 def _view(args: argparse.Namespace) -> int:

@@ -1,0 +1,101 @@
+"""The benchmark's protocol (baselines/benchmark.py): every episode counts, failures score
+worst, deterministic cases run once, and the statistics are the ones named."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import scipy.stats
+
+from baselines import benchmark
+from baselines.benchmark import aggregate, failure_step_cost, iqm, run_episodes, summarise, wilson
+from baselines.pd import PDController
+from flexlaunch_env.sim.config import make_config
+
+
+class Hold:
+    """A controller that never moves the engine: the unstable airframe diverges."""
+
+    name = "hold"
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.zeros((np.asarray(observation).reshape(-1, 4).shape[0], 1), dtype=np.float32), state
+
+
+def test_a_failed_episode_scores_worse_than_any_flown_one():
+    """Holding the engine still diverges within seconds: a failure, timed and labelled, whose
+    score counts every remaining step at the divergence bound's cost; the PD flies the same
+    case for the whole horizon at a far lower score."""
+    scenario = {"preset": "fig8"}
+    held = run_episodes(Hold(), scenario, 3, seed=0, horizon_s=20.0)
+    flown = run_episodes(PDController(), scenario, 3, seed=0, horizon_s=20.0)
+    assert not held.success.any() and np.all(held.failure == "diverged")
+    assert np.all(held.failure_time_s < 10.0)
+    assert flown.success.all() and np.isnan(flown.failure_time_s).all()
+    worst = failure_step_cost(make_config("fig8"))
+    assert worst == pytest.approx((30.0 / 1.0) ** 2)  # w_track (30 deg / 1 deg)^2
+    remaining = 1.0 - (held.failure_time_s / 0.01 - 1) / 2000
+    assert np.all(held.score >= worst * remaining - 1e-9)  # the steps after the failure alone
+    assert held.score.min() > 10 * flown.score.max()
+
+
+def test_a_deterministic_case_runs_once_and_shows_no_interval():
+    """No turbulence, no noise, one model: one episode, no Wilson interval, no score interval."""
+    batch = run_episodes(PDController(), {"preset": "fig13_calm"}, 20, seed=0, horizon_s=5.0)
+    assert batch.deterministic and batch.success.size == 1
+    summary = summarise(batch)
+    assert summary["episodes"] == 1 and summary["success_ci95"] is None and math.isnan(summary["score"]["ci95"])
+    noisy = run_episodes(PDController(), {"preset": "fig13_calm", "sensor_noise_rad": 1e-4}, 4, seed=0, horizon_s=2.0)
+    assert not noisy.deterministic and noisy.success.size == 4
+
+
+def test_metrics_are_over_the_successful_episodes_with_their_number():
+    """Tracking and loads average the episodes that flew the horizon, and say how many."""
+    batch = run_episodes(PDController(), {"preset": "fig8"}, 3, seed=0, horizon_s=5.0)
+    batch.success[1] = False  # as if episode 1 had diverged
+    batch.metrics["rms_error_deg"][1] = 1e6
+    summary = summarise(batch)
+    assert summary["rms_error_deg"]["n"] == 2
+    assert summary["rms_error_deg"]["mean"] == pytest.approx(np.mean(batch.metrics["rms_error_deg"][[0, 2]]))
+
+
+def test_the_statistics_are_the_named_ones():
+    """Wilson's interval (0 of 20: upper 0.161), the IQM (scipy's 25 % trimmed mean), and an
+    aggregate that pools successes and stratifies the bootstrap by case."""
+    low, high = wilson(0, 20)
+    assert low == 0.0 and high == pytest.approx(0.1611, abs=1e-4)
+    values = np.arange(20.0)
+    assert iqm(values) == pytest.approx(scipy.stats.trim_mean(values, 0.25)) == pytest.approx(9.5)
+    cases = {
+        "a": {"ctrl": {"successes": 20, "episodes": 20, "episode_scores": list(np.linspace(1.0, 2.0, 20))}},
+        "b": {"ctrl": {"successes": 1, "episodes": 1, "episode_scores": [900.0]}},  # a deterministic failure... counted once
+    }
+    result = aggregate(cases, "ctrl")
+    assert result["episodes"] == 21 and result["successes"] == 21
+    assert result["score"]["iqm"] == pytest.approx(iqm(np.array([*np.linspace(1.0, 2.0, 20), 900.0])))
+    low, high = result["score"]["ci95"]
+    assert low <= result["score"]["iqm"] <= high
+
+
+def test_the_horizon_is_sixty_seconds():
+    assert benchmark.HORIZON_S == 60.0
+
+
+def test_the_score_is_the_rewards_mean_cost():
+    """For episodes that fly the horizon, the score is the mean of c = -log(r) of the env's own
+    rewards (the benchmark recomputes c from the signals, since exp(-c) underflows near divergence)."""
+    from flexlaunch_env.env import FlexLaunchVectorEnv, bind_controller
+
+    batch = run_episodes(PDController(), {"preset": "fig9"}, 2, seed=7, horizon_s=3.0)
+    env = FlexLaunchVectorEnv(num_envs=2, preset="fig9", episode_length_s=3.0)
+    controller = bind_controller(PDController(), env)
+    observation, _ = env.reset(seed=7)
+    costs = []
+    for _ in range(300):
+        action, _ = controller.predict(observation)
+        observation, reward, _, _, _ = env.step(action)
+        costs.append(-np.log(reward))
+    assert batch.success.all()
+    np.testing.assert_allclose(batch.score, np.mean(costs, axis=0), rtol=1e-9)
