@@ -74,23 +74,19 @@ def vector_env_stepper(num_envs: int, steps: int, seed: int = 0, **options: Any)
     """A function timing ``steps`` steps of a native vector env (autoresets included)."""
     env = FlexLaunchVectorEnv(num_envs=num_envs, **options)
     actions = np.random.default_rng(seed).uniform(-1, 1, size=(steps, num_envs, 1)).astype(np.float32)
-    env.reset(seed=seed)
-
-    def run() -> float:
-        start = time.perf_counter()
-        for action in actions:
-            env.step(action)
-        return time.perf_counter() - start
-
-    return run
+    return _batched_stepper(env, actions, seed)
 
 
 def cartpole_vector_stepper(num_envs: int, steps: int, seed: int = 0) -> Callable[[], float]:
     """A function timing ``steps`` steps of Gymnasium's numpy ``CartPoleVectorEnv`` (4 states)."""
     from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 
-    env = CartPoleVectorEnv(num_envs=num_envs)
     actions = np.random.default_rng(seed).integers(0, 2, size=(steps, num_envs))
+    return _batched_stepper(CartPoleVectorEnv(num_envs=num_envs), actions, seed)
+
+
+def _batched_stepper(env: Any, actions: np.ndarray, seed: int) -> Callable[[], float]:
+    """Reset ``env`` once; each call steps it through ``actions`` and returns the seconds."""
     env.reset(seed=seed)
 
     def run() -> float:

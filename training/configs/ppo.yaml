@@ -7,7 +7,7 @@ FlexLaunch-v1:
   envs_per_scenario: 2
   frame_stack: 16
   dispersion: 1.0
-  env_kwargs: {}
+  env_kwargs: {episode_length_s: 60.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
   policy: MlpPolicy
   policy_kwargs:
     net_arch: {pi: [64, 64], vf: [64, 64]}
