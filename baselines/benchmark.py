@@ -12,9 +12,10 @@ The protocol (issue #14):
   tracking and load metrics over the successful episodes, with their number n. A deterministic
   case (no turbulence, no sensor noise, one model) runs one episode and shows no interval.
 - Per controller and split: the pooled success rate with its Wilson interval and the
-  interquartile mean (IQM) of the episode scores with a 95 % stratified bootstrap interval
-  (scenarios as strata, ``scipy.stats.bootstrap``; the method of rliable, whose package does
-  not import beside pandas 3 here).
+  interquartile mean (IQM) of the episode scores with a 95 % percentile bootstrap interval,
+  stratified by case (the method of rliable, whose package does not import beside pandas 3
+  here; written out, since ``scipy.stats.bootstrap`` does not stratify). A flying step's cost is
+  capped at the divergence bound's, so no step scores worse than a failed one.
 Every controller flies the same seeded episodes per scenario (the same turbulence, since the
 turbulence stream depends only on the seed), through the native vector env.
 """
@@ -24,6 +25,7 @@ from __future__ import annotations
 import json
 import math
 import time
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -33,6 +35,7 @@ import scipy.stats
 
 from flexlaunch_env.env import FlexLaunchVectorEnv, bind_controller
 from flexlaunch_env.sim import task
+from flexlaunch_env.sim.scenarios import figure_cases
 from flexlaunch_env.sim.turbulence import sigma_w_for
 
 SETTLING_BAND = 0.05  # settled when |theta_cmd - theta| stays within 5 % of the step
@@ -360,15 +363,16 @@ def run_benchmark(
     }
     start = time.perf_counter()
     scenarios = {name: options for split in splits.values() for name, options in split.items()}
+    traced = set(figure_cases().values())  # the responses plot's cases: the only traces kept
     bar = tqdm(total=len(scenarios) * len(controllers), desc="benchmark", unit="case", disable=not progress)
-    for scenario_index, (name, options) in enumerate(scenarios.items()):
+    for name, options in scenarios.items():
         results["scenarios"][name] = {}
-        results["traces"][name] = {}
         for controller in controllers:
             bar.set_postfix_str(f"{name} | {controller.name}"[:60])
-            batch = run_episodes(controller, options, n_episodes, seed + 1000 * scenario_index, horizon_s)
+            batch = run_episodes(controller, options, n_episodes, scenario_seed(seed, name), horizon_s)
             results["scenarios"][name][controller.name] = summarise(batch)
-            results["traces"][name][controller.name] = {key: values.tolist() for key, values in batch.trace.items()}
+            if name in traced:
+                results["traces"].setdefault(name, {})[controller.name] = _decimated(batch.trace)
             bar.update()
     bar.close()
     for controller in controllers:
@@ -396,9 +400,13 @@ Young's moduli +/-20 %, servo frequency +/-10 %, structural damping x2^+/-1; poo
 Training's periodic evaluation, on which a policy is chosen, flies these cases on seeds of its
 own: the validation part of train. Here the train split measures in-distribution performance.
 
-**test** is never seen in training. It holds what a flight-control engineer checks before
-trusting a law tuned on the train set, on the default vehicle (flexible, spring-mass sloshing,
-gyros at 21.5 m, moderate turbulence, nominal model) unless a case says otherwise:
+**test** holds cases training never flies as such, for 60 s: what a flight-control engineer
+checks before trusting a law tuned on the train set, on the default vehicle (flexible,
+spring-mass sloshing, gyros at 21.5 m, moderate turbulence, nominal model) unless a case says
+otherwise. Ten of them lie inside the support of training's draws: the figure cases and the
+steps of +0.5, +1, +4, -2 and -4 deg, fixed steps within training's +/-4 deg on the nominal
+model, which every training pool holds as member 0 (drawn on 1 reset in 16); they measure what
+the old fixed-step table measured, over 60 s. All other test cases lie outside it:
 - the paper's 2 deg step on its figure cases (Figs. 8, 9, 10, 13, 15), nominal models;
 - command shapes: steps of +0.5 and +1 deg (precision, small-signal limit cycles), +4 and
   +5 deg (saturation; 5 deg lies beyond training's +/-4), -2 and -4 deg (symmetry), a 2 deg/s
@@ -409,11 +417,25 @@ gyros at 21.5 m, moderate turbulence, nominal model) unless a case says otherwis
 - turbulence of sigma_w 3.5 m/s (between moderate and severe) and 9 m/s (1.5x severe);
 - sensor errors: a 0.5 deg bias (misalignment) and 0.1 deg noise (both channels alike: the env
   applies one value to the angle in rad and to the rate in rad/s);
-- model error: a dispersion pool of other draws (seed 101) and one 1.5x wider (seed 202);
+- model error: a dispersion pool of other draws (seed 101) and one 1.5x wider (seed 202), each
+  with the nominal model as member 0;
 - the actuator: a 30 deg/s rate limit (nominal 100 deg/s) with a 4 deg step, so the limit is reached.
 
 Every episode lasts 60 s (10 s hid a policy that diverges at 40 s).
 """
+
+TRACE_EVERY = 5  # traces kept at 20 Hz (of the 100 Hz steps), 4 significant digits: the plots need no more
+
+
+def scenario_seed(seed: int, name: str) -> int:
+    """The first episode's seed of a case: from its name, so a case flies the same episodes
+    whichever split or selection it runs in (``--split test`` or ``--quick`` as in a full run)."""
+    return seed + 1000 * (zlib.crc32(name.encode()) % 100_000)
+
+
+def _decimated(trace: dict[str, np.ndarray]) -> dict[str, list[float]]:
+    return {key: [float(f"{value:.4g}") for value in values[::TRACE_EVERY]] for key, values in trace.items()}
+
 
 SHOWN = ("rms_error_deg", "overshoot_pct", "peak_actuator_moment_n_m", "peak_deflection_mm", "rate_limit_time_s")
 
@@ -501,6 +523,11 @@ def write_outputs(results: dict[str, Any], out_dir: Path, json_path: Path | None
     json_file.parent.mkdir(parents=True, exist_ok=True)
     json_file.write_text(json.dumps(_finite(results), indent=1) + "\n")
     return [out_dir / "benchmark.md", json_file, *benchmark_plots.write_plots(results, out_dir)]
+
+
+def rewrite_outputs(json_path: Path, out_dir: Path) -> list[Path]:
+    """benchmark.md and the plots again from a benchmark JSON (no episode flown)."""
+    return write_outputs(json.loads(json_path.read_text()), out_dir, json_path)
 
 
 def _finite(value: Any) -> Any:

@@ -36,8 +36,10 @@ def test_a_failed_episode_scores_worse_than_any_flown_one():
     assert flown.success.all() and np.isnan(flown.failure_time_s).all()
     worst = failure_step_cost(make_config("fig8"))
     assert worst == pytest.approx((30.0 / 1.0) ** 2)  # w_track (30 deg / 1 deg)^2
-    remaining = 1.0 - (held.failure_time_s / 0.01 - 1) / 2000
+    flown_steps = np.round(held.failure_time_s / 0.01) - 1  # the terminating step counts as failed
+    remaining = 1.0 - flown_steps / 2000
     assert np.all(held.score >= worst * remaining - 1e-9)  # the steps after the failure alone
+    assert np.all(held.score <= worst * remaining + flown_steps / 2000 * worst)  # and each flown one at most worst
     assert held.score.min() > 10 * flown.score.max()
 
 

@@ -81,3 +81,18 @@ def test_every_cost_weight_reaches_both_backends(name):
     reference = _first_rewards("numpy", changed) - _first_rewards("numpy", nominal)
     assert np.abs(compiled).max() > 1e-6, f"{name} does not change the reward"
     np.testing.assert_allclose(compiled, reference, rtol=1e-9, atol=1e-12)
+
+
+def test_the_cost_weights_are_in_step_costs_order():
+    """task.step_cost unpacks the weights by position: RewardWeights' field order is part of the
+    contract (a reorder would swap weights in both backends alike, unseen by their comparison)."""
+    import inspect
+
+    from flexlaunch_env.sim import task
+
+    assert RewardWeights.cost_fields() == (
+        "tracking", "effort", "rate", "load", "actuator",
+        "error_reference_rad", "load_fraction_reference", "actuator_moment_reference_n_m",
+    )  # fmt: skip
+    unpacked = "w_tracking, w_effort, w_rate, w_load, w_actuator, error_reference, load_reference, moment_reference = weights"
+    assert unpacked in inspect.getsource(task.step_cost)

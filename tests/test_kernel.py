@@ -331,13 +331,13 @@ scenarios = (
     dict(max_rate_deg_s=3.0, observation="full", sensor_noise_rad=1e-3, dispersion=1.0, dispersion_pool=3),
     dict(command="schedule", command_schedule=((0.1, 3.0),), n_bending_modes=2, substeps=3),
 )
-for options in scenarios:
-    core = LauncherCore(make_config(**options), 3)
-    core.reset_rows(np.arange(3), [0, 1, 2])
+for options, n in zip(scenarios, (3, 300)):  # 300 envs: the parallel step, its claims and per-thread scratch
+    core = LauncherCore(make_config(**options), n)
+    core.reset_rows(np.arange(n), list(range(n)))
     rng = np.random.default_rng(0)
     for _ in range(30):  # hard over: the limited sub-steps run; some envs autoreset
-        core.step(rng.uniform(-2.0, 2.0, 3), rng.uniform(size=3) < 0.1)
-    core.autoreset_rows(np.array([0, 2]), np.zeros((3, core.observation_size), np.float32), np.zeros((3, 26)))
+        core.step(rng.uniform(-2.0, 2.0, n), rng.uniform(size=n) < 0.1)
+    core.autoreset_rows(np.array([0, 2]), np.zeros((n, core.observation_size), np.float32), np.zeros((n, 26)))
 print("inside")
 """
 

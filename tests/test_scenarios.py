@@ -54,17 +54,23 @@ def test_presets_and_split_names_are_the_documented_ones():
         split("validation")
 
 
-def test_the_splits_share_no_scenario():
-    """No test case flies what training draws from: no name and no set of options in common,
-    and every test case differs from every train case in its command, its model pool or its
-    plant (the train split always draws random steps from dispersion pool 0)."""
+def test_the_splits_share_no_scenario_and_say_which_test_cases_training_could_draw():
+    """No name and no set of options in common; training draws from the train split only. Of
+    the test cases, exactly the ten the docs name lie inside the support of training's draws
+    (a step within +/-4 deg on the nominal model, which every training pool holds as member 0);
+    every other one differs from all training draws in its command, sensor, turbulence, sensor
+    error, model pool or servo."""
     train, test = split("train"), split("test")
     assert not set(train) & set(test)
     train_options = [dict(options) for options in train.values()]
-    for name, options in test.items():
-        assert options not in train_options, name
-        assert options.get("command", "step") != "random_step", name
-    assert all(options in train_options for options in training_mixture())  # training draws from train only
+    assert all(options in train_options for options in training_mixture())
+    inside = {name for name, options in test.items() if scenarios.inside_training_support(dict(options))}
+    assert inside == {
+        "test/fig8", "test/fig9", "test/fig10", "test/fig13", "test/fig15",
+        "test/step +0.5 deg", "test/step +1 deg", "test/step +4 deg", "test/step -2 deg", "test/step -4 deg",
+    }  # fmt: skip
+    assert not scenarios.inside_training_support({**dict(test["test/fig15"]), "x_gyro_m": 12.0})
+    assert not scenarios.inside_training_support({**dict(test["test/fig15"]), "pitch_command_deg": 4.5})
 
 
 def test_every_test_case_builds_and_the_ramp_reaches_its_end():

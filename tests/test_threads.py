@@ -27,26 +27,31 @@ def fly(tuner: ThreadTuner, seconds_per_step, steps: int) -> list[int]:
     return chosen
 
 
-def test_the_tuner_runs_the_fastest_count_and_probes_within_its_budget():
-    """Quiet: two threads at 0.55 of one thread's time win. Busy (one core held): two threads take
-    5x longer; the tuner moves to one thread within a few steps, and its probes of two threads
-    cost under twice PROBE_BUDGET of the time. Freed again: it is back on two threads at once."""
-    quiet = {1: 1.0, 2: 0.55}
-    busy = {1: 1.0, 2: 5.0}
+@pytest.mark.parametrize(
+    "busy",
+    [{1: 1.0, 2: 5.0}, {1: 1.0, 2: 10.0}, {1: 1.0, 2: 10.0, 4: 20.0}],
+    ids=["two 5x slower", "two 10x slower", "two and four slower"],
+)
+def test_the_tuner_runs_the_fastest_count_and_probes_within_its_budget(busy):
+    """Quiet: the most threads win. Busy (one core held): the tuner moves to one thread within a
+    few steps, and its probes of the slow counts together cost at most PROBE_BUDGET of the time.
+    Freed again: it is back on the fastest count at its next probe."""
+    quiet = {count: 0.55 ** (count.bit_length() - 1) for count in busy}
 
     def machine(count: int, step: int) -> float:
-        return (busy if 2000 <= step < 6000 else quiet)[count]
+        return (busy if 2000 <= step < 12000 else quiet)[count]
 
-    tuner = ThreadTuner((1, 2))
-    chosen = np.array(fly(tuner, machine, 8000))
-    assert (chosen[100:2000] == 2).mean() > 0.9
-    busy_steps = chosen[2010:6000]
+    tuner = ThreadTuner(tuple(busy))
+    chosen = np.array(fly(tuner, machine, 18000))
+    fastest = max(busy)
+    assert (chosen[100:2000] == fastest).mean() > 0.9
+    busy_steps = chosen[2010:12000]
     assert (busy_steps == 1).mean() > 0.95
     spent = sum(busy[count] for count in busy_steps)
-    assert spent / (busy_steps.size * busy[1]) - 1.0 < 2 * threads.PROBE_BUDGET
-    first_two = 6000 + int(np.argmax(chosen[6000:] == 2))
-    assert first_two - 6000 <= threads.MAX_PROBE_INTERVAL
-    assert (chosen[first_two + 10 :] == 2).mean() > 0.9
+    assert spent / (busy_steps.size * busy[1]) - 1.0 < 1.2 * threads.PROBE_BUDGET
+    back = 12000 + int(np.argmax(chosen[12000:] == fastest))
+    assert back - 12000 <= threads.MAX_PROBE_INTERVAL
+    assert (chosen[back + 10 :] == fastest).mean() > 0.9
 
 
 def test_one_hiccup_does_not_move_the_tuner():
@@ -145,3 +150,31 @@ def test_a_slow_first_call_does_not_keep_the_tuner_off_a_count():
 
     chosen = np.array(fly(tuner, machine, 200))
     assert (chosen[10:] == 2).mean() > 0.9
+
+
+def test_numbas_count_is_set_again_when_other_code_changed_it(monkeypatch):
+    """numba's thread count is one setting per Python thread, shared by every batch: a tuner that
+    ran on 2 threads sets 2 again after something else set 1 (it does not trust a cached value)."""
+    current = {"threads": 2}
+    monkeypatch.setattr(threads.numba, "get_num_threads", lambda: current["threads"])
+    monkeypatch.setattr(threads.numba, "set_num_threads", lambda count: current.update(threads=count))
+    seen = []
+    tuner = ThreadTuner((2,))
+    tuner.run(lambda *a: None, lambda *a: seen.append(current["threads"]))
+    current["threads"] = 1  # another batch, or the user
+    tuner.run(lambda *a: None, lambda *a: seen.append(current["threads"]))
+    assert seen == [2, 2]
+
+
+def test_usable_threads_without_an_affinity_call(monkeypatch):
+    """Platforms without os.sched_getaffinity (macOS, Windows) count the CPUs instead."""
+    monkeypatch.delattr(threads.os, "sched_getaffinity", raising=False)
+    assert 1 <= threads.usable_threads() <= max(1, threads.os.cpu_count() or 1)
+
+
+def test_a_count_pickled_on_a_larger_machine_is_clamped_with_a_warning(monkeypatch):
+    monkeypatch.setattr(threads, "usable_threads", lambda: 1)
+    with pytest.warns(UserWarning, match="threads = 2 pickled on another machine; 1 usable here"):
+        assert ThreadTuner.for_setting(2, clamp=True).counts == (1,)
+    with pytest.raises(ValueError, match="threads = 2"):
+        ThreadTuner.for_setting(2)

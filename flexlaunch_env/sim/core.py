@@ -198,7 +198,7 @@ class LauncherCore:
         self._setup_turbulence()
         self.kernel_data = self._kernel_data()  # packed for this version's kernel, whatever pickled it
         self.workspace = self._workspace()
-        self.thread_tuner = ThreadTuner.for_setting(self.config.threads)  # timings of this process and machine
+        self.thread_tuner = ThreadTuner.for_setting(self.config.threads, clamp=True)  # timings of this process and machine
         self._bind_state()
 
     def _workspace(self) -> Workspace:

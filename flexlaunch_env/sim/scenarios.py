@@ -9,10 +9,13 @@ takes the ``preset`` set. The benchmark has two splits that share no scenario:
   moderate, severe turbulence}, each with random steps of up to +/-4 deg and a pool of
   dispersed models (``training_mixture``). Training's periodic evaluation (the validation
   part, on which a policy is chosen) flies these with seeds of its own.
-- ``test``: never seen in training: fixed commands (the paper's 2 deg step on its figure
-  cases, steps of 0.5 to 5 deg and negative ones, a ramp, a doublet), gyro stations from 12 to
-  25 m, other turbulence intensities, sensor bias and noise, models from unseen and wider
-  dispersion pools, and a slower servo that reaches its rate limit.
+- ``test``: cases training never flies as such: fixed commands for 60 s. Ten of them lie
+  inside the support of training's draws (``inside_training_support``): the paper's 2 deg step
+  on its figure cases and steps of +0.5, +1, +4, -2 and -4 deg, all on the nominal model, which
+  is member 0 of every training pool and drawn on 1 reset in 16. The others lie outside it: a
+  5 deg step, a ramp and a doublet, gyros at 12, 17 and 25 m, sigma_w 3.5 and 9 m/s, sensor bias
+  and noise, a pool of other draws and one 1.5x wider (each still with the nominal model as
+  member 0), and a slower servo that reaches its rate limit.
 No gymnasium here.
 """
 
@@ -199,6 +202,25 @@ def split(name: str) -> dict[str, dict[str, Any]]:
     if name not in SPLITS:
         raise ValueError(f"split = {name!r}; choose one of {(*SPLITS, 'all')}")
     return scenario_set(name)
+
+
+def inside_training_support(options: dict[str, Any]) -> bool:
+    """Whether a case's episodes could be drawn in training: a fixed step within training's
+    random steps (``config.TaskConfig.random_step_max_deg``) on the nominal model of a matrix
+    case (vehicle, sensor at the file's station, named turbulence level), no sensor error, the
+    default servo."""
+    from flexlaunch_env.sim.config import TaskConfig  # config reads the registry: imported here
+
+    defaults = TaskConfig()
+    plant_keys = {"n_bending_modes", "sloshing", "sensor", "turbulence"}
+    on_matrix = any({key: options.get(key) for key in plant_keys} == case for case in matrix_cases().values()) and set(
+        options
+    ) <= plant_keys | {"pitch_command_deg", "command"}
+    step = (
+        options.get("command", "step") == "step"
+        and abs(options.get("pitch_command_deg", defaults.pitch_command_deg)) <= defaults.random_step_max_deg
+    )
+    return on_matrix and step
 
 
 def figure_cases() -> dict[str, str]:

@@ -8,8 +8,10 @@ times slower than one (measured: 10x). No load reading sees this reliably (a bus
 the hypervisor shows in no process list), so ``ThreadTuner`` measures instead. It runs the
 fastest thread count, by the median of its recent step times, and now and then probes the
 others. A probe of a slow count costs a slow step, so a count is probed again only after
-enough steps that its excess stays under ``PROBE_BUDGET`` of the time; a probe that beats the
-leader replaces that count's older times, so a core that frees up is taken back at once. The results do not
+enough steps that the probes' excess together stays under ``PROBE_BUDGET`` of the time (up to
+``MAX_PROBE_INTERVAL`` steps apart); a probe that beats the leader replaces that count's older
+times, so a core that frees up is taken back at its next probe. numba's thread count is one
+setting per Python thread, shared by every batch: each parallel call sets it if it differs. The results do not
 depend on the thread count (the kernel sums in a fixed order; tests hold it), so switching
 changes nothing but the speed.
 """
@@ -19,6 +21,7 @@ from __future__ import annotations
 import math
 import os
 import time
+import warnings
 from collections import deque
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -27,15 +30,18 @@ import numba
 
 AUTO = "auto"
 HISTORY = 5  # step times kept per thread count; their median is robust to one hiccup
-PROBE_BUDGET = 0.01  # the share of time probes of slower counts may cost
-MIN_PROBE_INTERVAL = 16  # steps between probes, at least
-MAX_PROBE_INTERVAL = 256  # and at most (a tenth of a second at 4096 envs), so a count that became fast is found again
+PROBE_BUDGET = 0.01  # the share of time all probes of slower counts together may cost
+MIN_PROBE_INTERVAL = 16  # steps between probes of a count, at least
+MAX_PROBE_INTERVAL = 8192  # and at most (a few seconds at 4096 envs), so a count that became fast is found again
 
 
 def usable_threads() -> int:
-    """Threads numba may run here: its pool size, capped by the CPUs this process may use."""
+    """Threads numba may run here: its pool size, capped by the CPUs this process may use
+    (its affinity where the platform tells it, else the CPU count)."""
     pool: int = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
-    return max(1, min(pool, len(os.sched_getaffinity(0))))
+    affinity = getattr(os, "sched_getaffinity", None)
+    cpus = len(affinity(0)) if affinity is not None else (os.cpu_count() or 1)
+    return max(1, min(pool, cpus))
 
 
 def candidate_counts(maximum: int) -> tuple[int, ...]:
@@ -71,11 +77,15 @@ class ThreadTuner:
         self.steps = 0
         self.calls: dict[int, int] = dict.fromkeys(self.counts, 0)  # the first call of a count starts its threads: not timed
         self.best = self.counts[-1]
-        self._threads_set = 0  # the numba thread count this tuner set last (0: none yet)
 
     @classmethod
-    def for_setting(cls, threads: int | str) -> ThreadTuner:
-        """A tuner over 1, 2, 4, ... usable threads for "auto"; a fixed count otherwise."""
+    def for_setting(cls, threads: int | str, clamp: bool = False) -> ThreadTuner:
+        """A tuner over 1, 2, 4, ... usable threads for "auto"; a fixed count otherwise. With
+        ``clamp`` (a batch unpickled on another machine) a fixed count beyond this machine's
+        usable threads runs on those, with a warning, instead of raising."""
+        if clamp and threads != AUTO and isinstance(threads, int) and threads > usable_threads():
+            warnings.warn(f"threads = {threads} pickled on another machine; {usable_threads()} usable here", stacklevel=2)
+            threads = usable_threads()
         check_threads(threads)
         return cls(candidate_counts(usable_threads()) if threads == AUTO else (int(threads),))
 
@@ -105,24 +115,24 @@ class ThreadTuner:
         self.medians[count] = sorted(times)[len(times) // 2]
         self.steps += 1
         self.best = min(self.counts, key=self.medians.__getitem__)  # the lowest median step time
-        if count != self.best:  # a probe: come back when its excess over the best fits the budget
+        if count != self.best:  # a probe: come back when its excess fits its share of the budget
             excess = max(self.medians[count] / self.medians[self.best] - 1.0, 0.0)
-            interval = min(max(int(excess / PROBE_BUDGET), MIN_PROBE_INTERVAL), MAX_PROBE_INTERVAL)
+            share = PROBE_BUDGET / (len(self.counts) - 1)
+            interval = min(max(int(excess / share), MIN_PROBE_INTERVAL), MAX_PROBE_INTERVAL)
             self.next_probe[count] = self.steps + interval
 
     def run(self, serial: Callable[..., None], parallel: Callable[..., None], *arguments: Any) -> None:
         """One step on the chosen thread count, timed: ``serial(*arguments)`` for one thread (no
         fork-join at all), else ``parallel(*arguments, count)`` with numba's thread count set to
-        ``count`` (numba's count stays so after the call; it is set again when the choice changes)."""
+        ``count`` (it stays so after the call)."""
         count = self.choose()
         if count == 1:
             start = self.clock()
             serial(*arguments)
             self.record(count, self.clock() - start)
             return
-        if count != self._threads_set:
+        if numba.get_num_threads() != count:  # numba's count is per Python thread, shared with other batches
             numba.set_num_threads(count)
-            self._threads_set = count
         start = self.clock()
         parallel(*arguments, count)
         self.record(count, self.clock() - start)
