@@ -302,7 +302,7 @@ def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
 
 def iqm(values: np.ndarray) -> float:
     """Interquartile mean: the mean of the middle 50 % (scipy's trim_mean, 25 % cut each side)."""
-    return float(scipy.stats.trim_mean(np.asarray(values, dtype=float), 0.25))
+    return float(scipy.stats.trim_mean(np.asarray(values, dtype=float).ravel(), 0.25))  # of all values
 
 
 def stratified_iqm_ci(groups: list[np.ndarray], seed: int = 0, resamples: int = BOOTSTRAP_RESAMPLES) -> tuple[float, float]:
@@ -332,6 +332,31 @@ def aggregate(by_scenario: dict[str, dict[str, Any]], controller: str) -> dict[s
         "success_rate": k / n,
         "success_ci95": list(wilson(k, n)),
         "score": {"iqm": iqm(everything), "ci95": list(stratified_iqm_ci(groups))},
+    }
+
+
+def algorithm_aggregate(
+    by_scenario: dict[str, dict[str, Any]], seeds: list[str], resamples: int = BOOTSTRAP_RESAMPLES
+) -> dict[str, Any]:
+    """One algorithm over its training seeds (controllers ``seeds``) on a set of cases: the pooled
+    success rate with its Wilson interval, and, as rliable does, the IQM of the (seeds x cases)
+    matrix of per-case mean scores with a 95 % bootstrap interval that resamples seeds within
+    each case (stratified)."""
+    matrix = np.array([[by_scenario[case][seed]["score"]["mean"] for case in by_scenario] for seed in seeds], dtype=float)
+    k = sum(by_scenario[case][seed]["successes"] for case in by_scenario for seed in seeds)
+    n = sum(by_scenario[case][seed]["episodes"] for case in by_scenario for seed in seeds)
+    rng = np.random.default_rng(0)
+    estimates = np.empty(resamples)
+    for r in range(resamples):
+        picks = rng.integers(0, len(seeds), size=matrix.shape)  # a seed per (draw, case), case by case
+        estimates[r] = iqm(np.take_along_axis(matrix, picks, axis=0))
+    low, high = np.percentile(estimates, [2.5, 97.5])
+    return {
+        "seeds": len(seeds),
+        "success_rate": k / n,
+        "success_ci95": list(wilson(k, n)),
+        "score": {"iqm": iqm(matrix), "ci95": [float(low), float(high)]},
+        "per_seed_score_iqm": {seed: iqm(matrix[i]) for i, seed in enumerate(seeds)},
     }
 
 

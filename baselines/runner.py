@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from baselines.benchmark import HORIZON_S, run_benchmark, write_outputs
+from baselines.benchmark import HORIZON_S, algorithm_aggregate, run_benchmark, write_outputs
 from baselines.filtered_pd import FilteredPDController
 from baselines.lqg import LQGController
 from baselines.pd import PDController
@@ -37,8 +37,32 @@ def controller_by_key(key: str, policy: Path | None = None) -> Any:
 CONTROLLER_KEYS = ("pd", "filtered_pd", "lqg", "rl")
 
 
-def controllers(policy: Path | None, with_rl: bool) -> list[Any]:
-    return [controller_by_key(key, policy) for key in CONTROLLER_KEYS if with_rl or key != "rl"]
+def controllers(policy: Path | None, with_rl: bool, rl_runs: list[Path] | None = None) -> list[Any]:
+    """The classical controllers, then the RL policy: the shipped one (or ``policy``), or one per
+    training run in ``rl_runs`` (each run's best_model.zip, named by algorithm and seed, grouped
+    by algorithm for the statistics over seeds)."""
+    chosen = [controller_by_key(key, policy) for key in CONTROLLER_KEYS if key != "rl"]
+    if rl_runs:
+        chosen += [rl_run_policy(run) for run in rl_runs]
+    elif with_rl:
+        chosen.append(controller_by_key("rl", policy))
+    return chosen
+
+
+def rl_run_policy(run: Path) -> Any:
+    """A training run's best_model.zip (chosen on validation), named 'RL (ALGO) seed N'."""
+    import json
+
+    from training.policy import SB3Policy
+
+    metadata_path = run / "metadata.json"
+    if not metadata_path.is_file():
+        raise ValueError(f"{run} is not a flexlaunch train run (no metadata.json)")
+    metadata = json.loads(metadata_path.read_text())
+    group = f"RL ({metadata['algo'].upper()})"
+    policy = SB3Policy.load(run / "best_model.zip", name=f"{group} seed {metadata['seed']}")
+    policy.group = group  # type: ignore[attr-defined]
+    return policy
 
 
 def run_benchmark_command(
@@ -50,6 +74,7 @@ def run_benchmark_command(
     with_rl: bool,
     rerun_path: Path | None = None,
     split_name: str = "all",
+    rl_runs: list[Path] | None = None,
 ) -> int:
     names = SPLITS if split_name == "all" else (split_name,)
     splits = {name: split(name) for name in names}  # raises on an unknown split, before any work
@@ -58,7 +83,7 @@ def run_benchmark_command(
     n_episodes = episodes if episodes is not None else (QUICK_EPISODES if quick else DEFAULT_EPISODES)
     if n_episodes < 2:
         raise ValueError(f"--episodes must be at least 2 for a confidence interval, got {n_episodes}")
-    chosen = controllers(policy, with_rl)
+    chosen = controllers(policy, with_rl, rl_runs)
     cases = sum(len(scenarios) for scenarios in splits.values())
     print(
         f"benchmark: {len(chosen)} controllers x {cases} cases ({', '.join(splits)}) x {n_episodes} episodes"
@@ -66,6 +91,8 @@ def run_benchmark_command(
         flush=True,
     )
     results = run_benchmark(chosen, splits, n_episodes)
+    if rl_runs:
+        results["algorithms"] = algorithm_summaries(results, chosen, rl_runs)
     paths = write_outputs(results, out_dir, json_path)
     for name in splits:
         for controller, summary in results["controllers"].items():
@@ -98,3 +125,23 @@ def record_figure_cases(chosen: list[Any], path: Path) -> None:
     recording.flush()
     recording.disconnect()
     print(f"recorded the figure cases to {path} (open with: rerun {path})")
+
+
+def algorithm_summaries(results: dict[str, Any], chosen: list[Any], rl_runs: list[Path]) -> dict[str, Any]:
+    """Per RL algorithm: its seeds' names, the aggregate over seeds per split (rliable's IQM over
+    the seeds x cases matrix of mean scores, cases as strata), and the run the rule ships
+    (``training.select``: best validation return, never the test split)."""
+    from training.select import choose
+
+    shipped = choose(list(rl_runs))
+    groups: dict[str, list[str]] = {}
+    for controller in chosen:
+        group = getattr(controller, "group", None)
+        if group is not None:
+            groups.setdefault(group, []).append(controller.name)
+    summaries: dict[str, dict[str, Any]] = {}
+    for group, names in groups.items():
+        summaries[group] = {"seeds": names, "shipped_run": str(shipped)}
+        for split_name, cases in results["splits"].items():
+            summaries[group][split_name] = algorithm_aggregate({case: results["scenarios"][case] for case in cases}, names)
+    return summaries

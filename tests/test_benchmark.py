@@ -101,3 +101,41 @@ def test_the_score_is_the_rewards_mean_cost():
         costs.append(-np.log(reward))
     assert batch.success.all()
     np.testing.assert_allclose(batch.score, np.mean(costs, axis=0), rtol=1e-9)
+
+
+def _fake_run(tmp_path, seed: int, validation: float):
+    """A copy of the shipped run as training seed ``seed`` with validation returns peaking at ``validation``."""
+    import json
+    import shutil
+    from pathlib import Path
+
+    source = Path(__file__).resolve().parent.parent / "training" / "policies" / "ppo"
+    run = tmp_path / f"ppo_seed{seed}"
+    run.mkdir()
+    for name in ("best_model.zip", "metadata.json"):
+        shutil.copy(source / name, run / name)
+    metadata = json.loads((run / "metadata.json").read_text())
+    (run / "metadata.json").write_text(json.dumps({**metadata, "seed": seed}))
+    np.savez(run / "evaluations.npz", results=np.array([[validation - 5.0] * 3, [validation] * 3]), timesteps=[1, 2])
+    return run
+
+
+def test_the_shipped_run_is_chosen_on_validation_and_seeds_are_aggregated(tmp_path):
+    """The rule fixed beforehand: the run with the best validation return ships (ties to the lower
+    seed). Each run is its own controller; the algorithm's aggregate over seeds is the IQM of
+    the seeds x cases matrix, with identical seeds giving a zero-width interval."""
+    from baselines.runner import algorithm_summaries, controllers
+    from training.select import choose
+
+    runs = [_fake_run(tmp_path, 0, 10.0), _fake_run(tmp_path, 1, 12.0), _fake_run(tmp_path, 2, 12.0)]
+    assert choose(runs) == runs[1]
+    chosen = controllers(None, True, runs)
+    assert [c.name for c in chosen[-3:]] == ["RL (PPO) seed 0", "RL (PPO) seed 1", "RL (PPO) seed 2"]
+    splits = {"test": {"test/fig8": {"preset": "fig8"}}}
+    results = benchmark.run_benchmark(chosen, splits, 2, progress=False, horizon_s=2.0)
+    summary = algorithm_summaries(results, chosen, runs)["RL (PPO)"]
+    assert summary["shipped_run"] == str(runs[1]) and summary["seeds"] == [c.name for c in chosen[-3:]]
+    part = summary["test"]
+    seed_scores = [results["scenarios"]["test/fig8"][name]["score"]["mean"] for name in summary["seeds"]]
+    assert part["score"]["iqm"] == pytest.approx(seed_scores[0]) and part["score"]["ci95"] == pytest.approx([seed_scores[0]] * 2)
+    assert part["seeds"] == 3 and part["success_rate"] == 1.0

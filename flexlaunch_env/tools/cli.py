@@ -45,6 +45,9 @@ def _parser() -> argparse.ArgumentParser:
         help="which split's cases (default: all; see docs/benchmark.md)",
     )
     bench.add_argument("--policy", type=Path, default=None, help="SB3 policy zip (default: the shipped policy)")
+    bench.add_argument(
+        "--rl-runs", type=Path, nargs="+", default=None, help="flexlaunch train run folders: one RL controller per seed"
+    )
     bench.add_argument("--no-rl", action="store_true", help="leave the RL policy out")
     bench.add_argument("--rerun", type=Path, default=None, help="also record the paper's figure cases to this .rrd file")
 
@@ -70,7 +73,7 @@ def _benchmark(args: argparse.Namespace) -> int:
     from baselines.runner import run_benchmark_command
 
     return run_benchmark_command(
-        args.out, args.json, args.episodes, args.quick, args.policy, not args.no_rl, args.rerun, args.split
+        args.out, args.json, args.episodes, args.quick, args.policy, not args.no_rl, args.rerun, args.split, args.rl_runs
     )
 
 
