@@ -106,3 +106,30 @@ def test_benchmark_quick_writes_outputs(tmp_path):
         assert {"success_rate", "success_ci95", "score"} <= set(summary["test"]) and "iqm" in summary["test"]["score"]
     for name in ("benchmark.md", "responses.png", "aggregates.png", "success_test.png", "score_test.png"):
         assert (out / name).is_file(), name
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_an_interrupted_run_resumes_from_its_checkpoint(tmp_path, algo):
+    """A run stopped after its first checkpoint continues to the full budget with --resume: the
+    step count carries on, the first part's log is kept, the validation history carries over."""
+    import yaml
+
+    path = tiny_config(tmp_path, algo)
+    document = yaml.safe_load(path.read_text())
+    document["FlexLaunch-v1"].update(checkpoint_freq_steps=200, eval_freq_steps=200, dispersion=0.0)
+    path.write_text(yaml.safe_dump(document))
+    out = tmp_path / "run"
+    train(algo, path, 5, out, timesteps=250, progress=False)  # as if stopped after the first part
+    with pytest.raises(ValueError, match="nothing to resume"):
+        train(algo, path, 5, tmp_path / "empty", timesteps=500, progress=False, resume=True)
+    metadata = train(algo, path, 5, out, timesteps=500, progress=False, resume=True)
+    assert metadata["resumed_from_steps"] is not None and metadata["resumed_from_steps"] > 0
+    assert list(out.glob("progress_until_*.csv")) and (out / "progress.csv").is_file()
+    from training.train import latest_checkpoint
+
+    newest = latest_checkpoint(out)
+    assert newest is not None and newest[1] > metadata["resumed_from_steps"]
+    timesteps = np.load(out / "evaluations.npz")["timesteps"]
+    assert timesteps.min() <= metadata["resumed_from_steps"] < timesteps.max()
+    if algo == "sac":
+        assert list((out / "checkpoints").glob("rl_model_replay_buffer_*_steps.pkl"))

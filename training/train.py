@@ -102,10 +102,38 @@ def build_env(scenarios: list[dict[str, Any]], envs_per_scenario: int, frame_sta
     return VecFrameStack(_vec_wrappers()(VecMonitor(venv)), frame_stack)
 
 
+CHECKPOINT_PREFIX = "rl_model"  # CheckpointCallback's: checkpoints/rl_model_<steps>_steps.zip
+
+
+def latest_checkpoint(out_dir: Path) -> tuple[Path, int] | None:
+    """The newest checkpoint of a run folder and its step count, or None."""
+    found: list[tuple[int, Path]] = []
+    for path in (out_dir / "checkpoints").glob(f"{CHECKPOINT_PREFIX}_*_steps.zip"):
+        count = path.stem.removeprefix(f"{CHECKPOINT_PREFIX}_").removesuffix("_steps")
+        if count.isdigit():
+            found.append((int(count), path))
+    if not found:
+        return None
+    newest_steps, newest = max(found)
+    return newest, newest_steps
+
+
 def train(
-    algo: str, config_path: Path, seed: int, out_dir: Path, timesteps: int | None = None, progress: bool = True
+    algo: str,
+    config_path: Path,
+    seed: int,
+    out_dir: Path,
+    timesteps: int | None = None,
+    progress: bool = True,
+    resume: bool = False,
 ) -> dict[str, Any]:
-    """Train one policy; returns the metadata written to ``out_dir/metadata.json``."""
+    """Train one policy; returns the metadata written to ``out_dir/metadata.json``.
+
+    ``resume``: continue the run in ``out_dir`` from its newest checkpoint (weights, optimiser
+    state and step count; SAC's replay buffer too) up to the same total. The envs are seeded
+    afresh, so a resumed run is not bit-identical to an uninterrupted one; the validation
+    history and the best model carry over, and the first part's CSV log is kept as
+    ``progress_until_<steps>.csv``."""
     import torch
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
@@ -121,30 +149,56 @@ def train(
     env = build_env(scenarios, config["envs_per_scenario"], config["frame_stack"], seed)
     evaluation = scenarios  # validation: the train split again, on seeds of its own (never the test split)
     eval_env = build_env(evaluation, config["eval_episodes_per_scenario"], config["frame_stack"], seed + 100_000)
-    algorithm = {"ppo": PPO, "sac": SAC}[algo]
-    model = algorithm(
-        config["policy"], env, seed=seed, device="cpu", policy_kwargs=config["policy_kwargs"], verbose=0, **config["hyperparams"]
-    )
+    algorithm: Any = {"ppo": PPO, "sac": SAC}[algo]
+    checkpoint = latest_checkpoint(out_dir) if resume else None
+    if resume and checkpoint is None:
+        raise ValueError(f"nothing to resume in {out_dir}: no {CHECKPOINT_PREFIX}_<steps>_steps.zip in its checkpoints/")
+    if checkpoint is not None:
+        model = algorithm.load(checkpoint[0], env=env, device="cpu")
+        buffer = checkpoint[0].parent / f"{CHECKPOINT_PREFIX}_replay_buffer_{checkpoint[1]}_steps.pkl"
+        if algo == "sac" and buffer.is_file():
+            model.load_replay_buffer(buffer)
+        if (out_dir / "progress.csv").is_file():
+            (out_dir / "progress.csv").rename(out_dir / f"progress_until_{checkpoint[1]}.csv")
+    else:
+        model = algorithm(
+            config["policy"],
+            env,
+            seed=seed,
+            device="cpu",
+            policy_kwargs=config["policy_kwargs"],
+            verbose=0,
+            **config["hyperparams"],
+        )
     model.set_logger(configure(str(out_dir), ["csv"]))
     n_envs = env.num_envs
+    validation = EvalCallback(
+        eval_env,
+        eval_freq=max(config["eval_freq_steps"] // n_envs, 1),
+        n_eval_episodes=len(evaluation) * config["eval_episodes_per_scenario"],
+        best_model_save_path=str(out_dir),
+        log_path=str(out_dir),
+        deterministic=True,
+        verbose=0,
+    )
+    if checkpoint is not None:
+        _continue_validation_log(validation, out_dir / "evaluations.npz", checkpoint[1])
     callbacks = CallbackList(
         [
-            EvalCallback(
-                eval_env,
-                eval_freq=max(config["eval_freq_steps"] // n_envs, 1),
-                n_eval_episodes=len(evaluation) * config["eval_episodes_per_scenario"],
-                best_model_save_path=str(out_dir),
-                log_path=str(out_dir),
-                deterministic=True,
-                verbose=0,
-            ),
+            validation,
             CheckpointCallback(
-                save_freq=max(config["checkpoint_freq_steps"] // n_envs, 1), save_path=str(out_dir / "checkpoints")
+                save_freq=max(config["checkpoint_freq_steps"] // n_envs, 1),
+                save_path=str(out_dir / "checkpoints"),
+                name_prefix=CHECKPOINT_PREFIX,
+                save_replay_buffer=algo == "sac",
             ),
         ]
     )
     start = time.perf_counter()
-    model.learn(total_timesteps=total, callback=callbacks, progress_bar=progress)
+    done = model.num_timesteps if checkpoint is not None else 0
+    model.learn(
+        total_timesteps=max(total - done, 0), callback=callbacks, progress_bar=progress, reset_num_timesteps=checkpoint is None
+    )
     wall_time_s = time.perf_counter() - start
     model.save(out_dir / "final_model.zip")
     metadata = {
@@ -160,10 +214,25 @@ def train(
         "python": platform.python_version(),
         "torch": torch.__version__,
         "cpu_threads": torch.get_num_threads(),
+        "resumed_from_steps": None if checkpoint is None else checkpoint[1],
     }
     (out_dir / "metadata.json").write_text(json.dumps(metadata, indent=2) + "\n")
     plot_learning_curve(out_dir)
     return metadata
+
+
+def _continue_validation_log(validation: Any, log: Path, until_steps: int) -> None:
+    """Give a resumed run's EvalCallback the evaluations made up to the checkpoint, so its log and
+    its best model carry over (SB3 starts both afresh)."""
+    if not log.is_file():
+        return
+    previous = np.load(log)
+    keep = previous["timesteps"] <= until_steps
+    validation.evaluations_timesteps = list(previous["timesteps"][keep])
+    validation.evaluations_results = [list(row) for row in previous["results"][keep]]
+    validation.evaluations_length = [list(row) for row in previous["ep_lengths"][keep]]
+    if keep.any():
+        validation.best_mean_reward = float(previous["results"][keep].mean(axis=1).max())
 
 
 def plot_learning_curve(out_dir: Path) -> Path | None:

@@ -66,6 +66,7 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--timesteps", type=int, default=None, help="override the config's n_timesteps")
     train.add_argument("--out", type=Path, default=None, help="output directory (default: results/train/ALGO_seedN)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
+    train.add_argument("--resume", action="store_true", help="continue the run in --out from its newest checkpoint")
     return parser
 
 
@@ -95,7 +96,7 @@ def _train(args: argparse.Namespace) -> int:
 
     out = args.out if args.out is not None else Path("results/train") / f"{args.algo}_seed{args.seed}"
     print(f"training {args.algo.upper()} from {args.config} with seed {args.seed} -> {out}", flush=True)
-    metadata = train(args.algo, args.config, args.seed, out, args.timesteps, progress=not args.no_progress)
+    metadata = train(args.algo, args.config, args.seed, out, args.timesteps, progress=not args.no_progress, resume=args.resume)
     print(f"done in {metadata['wall_time_s']:.0f} s: {out / 'best_model.zip'}, {out / 'learning_curve.png'}")
     return 0
 
