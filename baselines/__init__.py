@@ -1,4 +1,4 @@
-"""Controllers for FlexLaunch-v1 with Stable-Baselines3's ``predict`` interface."""
+"""Controllers for FlexLaunch-v2 with Stable-Baselines3's ``predict`` interface."""
 
 from baselines.pd import PDController, paper_pd
 

@@ -86,7 +86,7 @@ def is_deterministic(config: Any) -> bool:
     plant, task = config.plant, config.task
     return (
         sigma_w_for(plant.turbulence) == 0.0
-        and plant.sensor_noise_rad == 0.0
+        and not plant.sensor_noisy
         and plant.dispersion == 0.0
         and task.command != "random_step"
     )
@@ -440,8 +440,8 @@ the old fixed-step table measured, over 60 s. All other test cases lie outside i
 - sensor placement: gyros at 12, 17 and 25 m, where the bending modes' slopes, and so the phase
   of the bending the gyros feed back, differ from 21.5 m;
 - turbulence of sigma_w 3.5 m/s (between moderate and severe) and 9 m/s (1.5x severe);
-- sensor errors: a 0.5 deg bias (misalignment) and 0.1 deg noise (both channels alike: the env
-  applies one value to the angle in rad and to the rate in rad/s);
+- sensor errors, channel by channel: a 0.5 deg angle bias (misalignment), a 0.1 deg/s rate bias
+  (gyro drift), 0.1 deg angle noise and 0.1 deg/s rate noise;
 - model error: a dispersion pool of other draws (seed 101) and one 1.5x wider (seed 202), each
   with the nominal model as member 0;
 - the actuator: a 30 deg/s rate limit (nominal 100 deg/s) with a 4 deg step, so the limit is reached.

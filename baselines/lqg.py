@@ -158,8 +158,9 @@ def design_gains(core: Any, design: LQGDesign) -> LQGGains:
     QN = np.diag([max(sigma_alpha, 1e-6) ** 2, design.recovery_rad**2, *(modal**2)])
     noise_covariance = G @ QN @ G.T
     noise_covariance = 0.5 * (noise_covariance + noise_covariance.T)  # symmetric to round-off, as dlqe checks
-    noise = max(core.config.plant.sensor_noise_rad, design.sensor_noise_floor_rad)
-    RN = np.eye(2) * noise**2
+    plant = core.config.plant
+    floor = design.sensor_noise_floor_rad
+    RN = np.diag([max(plant.sensor_angle_noise_rad, floor) ** 2, max(plant.sensor_rate_noise_rad_s, floor) ** 2])
     C = model.C
     _, P, _ = control.dlqe(phi, np.eye(n), C, noise_covariance, RN)
     P = np.asarray(P)

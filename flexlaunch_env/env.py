@@ -1,4 +1,4 @@
-"""Gymnasium environments: ``FlexLaunch-v1`` and its native vector env."""
+"""Gymnasium environments: ``FlexLaunch-v2`` and its native vector env."""
 
 from __future__ import annotations
 
@@ -82,7 +82,7 @@ class FlexLaunchEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Arguments
 
-    ``gym.make("FlexLaunch-v1", preset=None, **options)``; presets ``fig8`` ... ``fig16``
+    ``gym.make("FlexLaunch-v2", preset=None, **options)``; presets ``fig8`` ... ``fig16``
     are the paper's cases (Figs. 10-12, 13-14 and 15-16 are one case each), ``fig8_calm``,
     ``fig13_calm`` and ``fig15_calm`` the same without turbulence. The sloshing figures
     (10-12, 15-16) fly the spring-mass model, which reproduces Table 4's sloshing column (slosh
@@ -95,7 +95,8 @@ class FlexLaunchEnv(gym.Env[np.ndarray, np.ndarray]):
     in m/s), pitch_command_deg (2), command ("step" | "random_step" | "schedule"),
     command_schedule (((t_s, deg), ...)), random_step_max_deg, random_onset_max_s,
     episode_length_s (10), control_rate_hz (100), substeps (10), observation ("sensed" |
-    "full"), sensor_noise_rad, sensor_bias_rad, max_deflection_deg, max_rate_deg_s,
+    "full"), sensor_angle_noise_rad, sensor_rate_noise_rad_s, sensor_angle_bias_rad,
+    sensor_rate_bias_rad_s (each channel its own error), max_deflection_deg, max_rate_deg_s,
     structural_damping_ratio, divergence_deg, reward (RewardWeights), vehicle_file,
     dispersion (0: nominal; 1: q-bar +/-20 %, T +/-10 %, C_Na +/-10 %, C_ma +/-20 %, E +/-20 %,
     servo omega +/-10 %, zeta_s x 2^+/-1, uniform), dispersion_pool (16 models, member 0
@@ -112,6 +113,13 @@ class FlexLaunchEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Version History
 
+    - v2: the pitch angle and the pitch rate have their own sensor errors
+      (``sensor_angle_bias_rad``, ``sensor_rate_bias_rad_s``, ``sensor_angle_noise_rad``,
+      ``sensor_rate_noise_rad_s``, independent draws), where v1's ``sensor_bias_rad`` and
+      ``sensor_noise_rad`` added one value, and one draw, to the angle in rad and the rate in
+      rad/s; those names now raise, naming the new ones. Without sensor errors v2 flies exactly
+      as v1 (a policy trained on v1 without them flies v2 alike). Option ``threads``.
+      ``gym.make("FlexLaunch-v1")`` raises ``DeprecatedEnv`` naming these changes.
     - v1: the sloshing liquid settles under the specific force (T - D)/m, not
       (T - D)/m - g sin(theta0): slosh modes 7.3 and 8.7 rad/s (were 6.0 and 7.2); the
       spring-mass analogue acts at the SP-106 pendulum hinge and keeps the liquid's centre of
@@ -202,9 +210,9 @@ def validate_actions(action: Any, n_envs: int) -> np.ndarray:
 
 
 class FlexLaunchVectorEnv(VectorEnv):
-    """Native batched ``FlexLaunch-v1``: same dynamics, rewards and seeding as N single envs.
+    """Native batched ``FlexLaunch-v2``: same dynamics, rewards and seeding as N single envs.
 
-    Sub-env i reset with seed s behaves exactly as ``gym.make("FlexLaunch-v1")`` reset with
+    Sub-env i reset with seed s behaves exactly as ``gym.make("FlexLaunch-v2")`` reset with
     seed s (its core generator is seeded from the same child seed). Autoreset: next step
     (Gymnasium's default): after an episode ends, the next ``step`` resets that sub-env and
     returns its first observation with reward 0, and ``info`` carries the reset state's

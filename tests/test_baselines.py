@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import flexlaunch_env  # noqa: F401 - registers FlexLaunch-v1
+import flexlaunch_env  # noqa: F401 - registers FlexLaunch-v2
 from baselines.design import DESIGN_CASES, GYRO_X_M, design_models
 from baselines.filtered_pd import FilterDesign, FilteredPDController, design_margins, loop_frequency_response
 from baselines.pd import PDController
@@ -16,7 +16,7 @@ from flexlaunch_env.env import bind_controller
 
 
 def fly(controller, **options):
-    env = gym.make("FlexLaunch-v1", **options)
+    env = gym.make("FlexLaunch-v2", **options)
     controller = bind_controller(controller, env)
     observation, _ = env.reset(seed=0)
     state, start = None, True
@@ -52,7 +52,7 @@ def test_pd_reproduces_rigid_two_degree_step(vehicle):
 
 
 def test_pd_predict_shapes_and_gains():
-    pd = PDController().for_env(gym.make("FlexLaunch-v1"))
+    pd = PDController().for_env(gym.make("FlexLaunch-v2"))
     single, _ = pd.predict(np.array([0.01, 0.02, 0.0, 0.0], dtype=np.float32))
     assert single.shape == (1,) and single[0] == pytest.approx((2.8 * 0.01 - 0.9 * 0.02) / math.radians(6), rel=1e-6)
     batch, _ = pd.predict(np.zeros((5, 4)))
@@ -78,7 +78,7 @@ def test_unbound_controllers_refuse_to_guess_the_action_scale():
 
 
 def test_filtered_pd_resets_its_filter_at_episode_start():
-    controller = FilteredPDController().for_env(gym.make("FlexLaunch-v1"))
+    controller = FilteredPDController().for_env(gym.make("FlexLaunch-v2"))
     observation = np.array([[0.03, 0.0, 0.03, 0.0]])
     first, state = controller.predict(observation, None, np.array([True]))
     _, state = controller.predict(observation, state, np.array([False]))
@@ -158,7 +158,7 @@ def physical_command_deg(controller, env, theta_error_rad: float) -> float:
 def test_controllers_take_the_deflection_limit_from_the_env(controller):
     """With a 3 deg limit the PD laws command the same physical swivel angle as with 6 deg until
     they saturate (the loop gain in rad/rad does not depend on the limit), then 3 deg."""
-    wide, tight = gym.make("FlexLaunch-v1"), gym.make("FlexLaunch-v1", max_deflection_deg=3.0)
+    wide, tight = gym.make("FlexLaunch-v2"), gym.make("FlexLaunch-v2", max_deflection_deg=3.0)
     assert tight.unwrapped.control_settings.action_scale_rad == pytest.approx(math.radians(3.0))
     small = math.radians(0.5)  # Kp 2.8 (filtered: 2.14) x 0.5 deg, under 3 deg
     assert physical_command_deg(controller, tight, small) == pytest.approx(
@@ -171,7 +171,7 @@ def test_controllers_take_the_deflection_limit_from_the_env(controller):
 
 def test_filtered_pd_is_discretised_at_the_envs_control_rate():
     """At 50 Hz the filter is rebuilt for dt = 0.02 s: unit DC gain, its section still at w_n."""
-    env = gym.make("FlexLaunch-v1", control_rate_hz=50.0)
+    env = gym.make("FlexLaunch-v2", control_rate_hz=50.0)
     bound = bind_controller(FilteredPDController(), env)
     assert bound.design.dt_s == pytest.approx(0.02)
     A, B, C, D = bound.design.discrete_filter()

@@ -49,7 +49,7 @@ def test_a_deterministic_case_runs_once_and_shows_no_interval():
     assert batch.deterministic and batch.success.size == 1
     summary = summarise(batch)
     assert summary["episodes"] == 1 and summary["success_ci95"] is None and math.isnan(summary["score"]["ci95"])
-    noisy = run_episodes(PDController(), {"preset": "fig13_calm", "sensor_noise_rad": 1e-4}, 4, seed=0, horizon_s=2.0)
+    noisy = run_episodes(PDController(), {"preset": "fig13_calm", "sensor_rate_noise_rad_s": 1e-4}, 4, seed=0, horizon_s=2.0)
     assert not noisy.deterministic and noisy.success.size == 4
 
 

@@ -96,3 +96,33 @@ def test_the_cost_weights_are_in_step_costs_order():
     )  # fmt: skip
     unpacked = "w_tracking, w_effort, w_rate, w_load, w_actuator, error_reference, load_reference, moment_reference = weights"
     assert unpacked in inspect.getsource(task.step_cost)
+
+
+@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+def test_the_angle_and_the_rate_channel_have_their_own_errors(backend):
+    """Ideal sensors: an angle bias and angle noise leave the rate reading exact, a rate bias
+    and rate noise leave the angle exact; the two noises are independent draws."""
+    import gymnasium as gym
+
+    import flexlaunch_env  # noqa: F401 - registers the env
+
+    angle = gym.make("FlexLaunch-v2", backend=backend, sensor="ideal", sensor_angle_noise_rad=1e-3, sensor_angle_bias_rad=2e-3)
+    rate = gym.make("FlexLaunch-v2", backend=backend, sensor="ideal", sensor_rate_noise_rad_s=1e-3, sensor_rate_bias_rad_s=2e-3)
+    both = gym.make("FlexLaunch-v2", backend=backend, sensor="ideal", sensor_angle_noise_rad=1e-3, sensor_rate_noise_rad_s=1e-3)
+    errors = {}
+    for name, env in (("angle", angle), ("rate", rate), ("both", both)):
+        env.reset(seed=4)
+        rows = []
+        for _ in range(200):
+            _, _, _, _, info = env.step(np.array([0.1], dtype=np.float32))
+            rows.append((info["theta_meas_rad"] - info["theta_rad"], info["q_meas_rad_s"] - info["q_rad_s"]))
+        errors[name] = np.array(rows)
+    assert np.all(errors["angle"][:, 1] == 0.0) and errors["angle"][:, 0].mean() == pytest.approx(2e-3, abs=3e-4)
+    assert np.all(errors["rate"][:, 0] == 0.0) and errors["rate"][:, 1].mean() == pytest.approx(2e-3, abs=3e-4)
+    assert abs(np.corrcoef(errors["both"].T)[0, 1]) < 0.3  # independent draws, not one shared
+
+
+@pytest.mark.parametrize("retired", ["sensor_noise_rad", "sensor_bias_rad"])
+def test_the_shared_sensor_options_are_retired_with_their_replacements(retired):
+    with pytest.raises(ValueError, match=rf"option '{retired}' is retired; use sensor_angle_.* and sensor_rate_.*FlexLaunch-v2"):
+        make_config(**{retired: 1e-3})

@@ -1,4 +1,4 @@
-"""FlexLaunch-v1: Gymnasium API, determinism, pickling, the native vector env, bad input."""
+"""FlexLaunch-v2: Gymnasium API, determinism, pickling, the native vector env, bad input."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import flexlaunch_env  # noqa: F401 - registers FlexLaunch-v1
+import flexlaunch_env  # noqa: F401 - registers FlexLaunch-v2
 from flexlaunch_env.env import FlexLaunchVectorEnv
 from flexlaunch_env.sim.scenarios import presets
 
@@ -26,14 +26,14 @@ def pd_action(observation: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize("preset", PRESET_NAMES)
 def test_check_env_every_preset(preset):
     """Gymnasium's checker on the default env and every paper preset, with no warnings."""
-    env = gym.make("FlexLaunch-v1", preset=preset)
+    env = gym.make("FlexLaunch-v2", preset=preset)
     with __import__("warnings").catch_warnings():
         __import__("warnings").simplefilter("error")
         check_env(env.unwrapped, skip_render_check=True)
 
 
 def test_full_observation_passes_check_env():
-    check_env(gym.make("FlexLaunch-v1", observation="full", sloshing="paper").unwrapped, skip_render_check=True)
+    check_env(gym.make("FlexLaunch-v2", observation="full", sloshing="paper").unwrapped, skip_render_check=True)
 
 
 def rollout(env: gym.Env, seed: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -51,16 +51,16 @@ def rollout(env: gym.Env, seed: int, steps: int) -> tuple[np.ndarray, np.ndarray
 
 
 def test_same_seed_bit_identical_1000_steps():
-    first = rollout(gym.make("FlexLaunch-v1"), 123, 1000)
-    second = rollout(gym.make("FlexLaunch-v1"), 123, 1000)
+    first = rollout(gym.make("FlexLaunch-v2"), 123, 1000)
+    second = rollout(gym.make("FlexLaunch-v2"), 123, 1000)
     np.testing.assert_array_equal(first[0], second[0])
     np.testing.assert_array_equal(first[1], second[1])
-    different = rollout(gym.make("FlexLaunch-v1"), 124, 1000)
+    different = rollout(gym.make("FlexLaunch-v2"), 124, 1000)
     assert not np.array_equal(first[0], different[0])  # turbulence depends on the seed
 
 
 def test_observations_do_not_share_memory():
-    env = gym.make("FlexLaunch-v1")
+    env = gym.make("FlexLaunch-v2")
     first, _ = env.reset(seed=0)
     second, *_ = env.step(np.zeros(1, dtype=np.float32))
     third, *_ = env.step(np.zeros(1, dtype=np.float32))
@@ -68,7 +68,7 @@ def test_observations_do_not_share_memory():
 
 
 def test_pickle_round_trip_continues_identically():
-    env = gym.make("FlexLaunch-v1")
+    env = gym.make("FlexLaunch-v2")
     env.reset(seed=9)
     for _ in range(50):
         env.step(np.array([0.1], dtype=np.float32))
@@ -86,9 +86,9 @@ def test_vector_env_equals_single_envs_step_for_step():
     compiled step sums in one order whatever the batch."""
     n, seed, steps = 4, 40, 260
     options = {"episode_length_s": 0.8, "command": "random_step"}
-    vector = gym.make_vec("FlexLaunch-v1", num_envs=n, vectorization_mode="vector_entry_point", **options)
+    vector = gym.make_vec("FlexLaunch-v2", num_envs=n, vectorization_mode="vector_entry_point", **options)
     assert isinstance(vector.unwrapped, FlexLaunchVectorEnv)
-    singles = [gym.make("FlexLaunch-v1", **options) for _ in range(n)]
+    singles = [gym.make("FlexLaunch-v2", **options) for _ in range(n)]
     vector_obs, _ = vector.reset(seed=seed)
     single_obs = [env.reset(seed=seed + i)[0] for i, env in enumerate(singles)]
     np.testing.assert_array_equal(vector_obs, np.array(single_obs))
@@ -125,7 +125,7 @@ def test_paper_pd_cases():
     which reproduces Table 4); with the paper's lowered-stiffness sloshing the gyro loop diverges
     (Figs. 15-16), through that method's 7 rad/s hinge mode."""
     for preset, diverges in (("fig9", False), ("fig15", False), ("fig15_paper_sloshing", True)):
-        env = gym.make("FlexLaunch-v1", preset=preset)
+        env = gym.make("FlexLaunch-v2", preset=preset)
         observation, _ = env.reset(seed=0)
         terminated = truncated = False
         theta_deg = []
@@ -141,7 +141,7 @@ def test_paper_pd_cases():
 
 def fly_fig13(convention: str) -> tuple[float, np.ndarray]:
     """Time on the rate limit (s) and the swivel rate trace (deg/s) of 10 s of the Fig. 13 case."""
-    env = gym.make("FlexLaunch-v1", preset="fig13_calm", convention=convention)
+    env = gym.make("FlexLaunch-v2", preset="fig13_calm", convention=convention)
     observation, _ = env.reset(seed=0)
     on_limit_s, rate_deg_s = 0.0, []
     truncated = terminated = False
@@ -175,25 +175,26 @@ def test_gyro_station_defaults_to_the_vehicle_file(tmp_path):
     path = tmp_path / "gyro_10m.toml"
     path.write_text(text.replace("gyro_x_m = 21.5", "gyro_x_m = 10.0"))
     for options, station in (({}, 10.0), ({"x_gyro_m": 18.0}, 18.0)):
-        env = gym.make("FlexLaunch-v1", vehicle_file=str(path), **options)
+        env = gym.make("FlexLaunch-v2", vehicle_file=str(path), **options)
         model = env.unwrapped.core.model
         assert model.config.x_gyro_m == station
         expected = model.modes.sigma(station)[0]
         np.testing.assert_allclose(model.C[0, model.modal_slice][1::2], expected)
-    assert gym.make("FlexLaunch-v1", sensor="ideal", vehicle_file=str(path)).unwrapped.core.model.config.x_gyro_m is None
+    assert gym.make("FlexLaunch-v2", sensor="ideal", vehicle_file=str(path)).unwrapped.core.model.config.x_gyro_m is None
 
 
-def test_v0_is_retired_with_a_message_naming_v1():
+@pytest.mark.parametrize(("version", "change"), [(0, "specific force"), (1, "own bias and noise")])
+def test_old_versions_are_retired_with_a_message_naming_v2(version, change):
     for make in (
-        lambda: gym.make("FlexLaunch-v0"),
-        lambda: gym.make_vec("FlexLaunch-v0", num_envs=2, vectorization_mode="vector_entry_point"),
+        lambda: gym.make(f"FlexLaunch-v{version}"),
+        lambda: gym.make_vec(f"FlexLaunch-v{version}", num_envs=2, vectorization_mode="vector_entry_point"),
     ):
-        with pytest.raises(gym.error.DeprecatedEnv, match=r"use FlexLaunch-v1.*specific force"):
+        with pytest.raises(gym.error.DeprecatedEnv, match=rf"use FlexLaunch-v2.*{change}"):
             make()
 
 
 def test_actions_are_clipped_and_bad_actions_raise():
-    env = gym.make("FlexLaunch-v1", turbulence="none")
+    env = gym.make("FlexLaunch-v2", turbulence="none")
     env.reset(seed=0)
     *_, info = env.step(np.array([5.0], dtype=np.float32))
     assert info["eps_cmd_rad"] == pytest.approx(np.radians(6.0))
@@ -219,12 +220,12 @@ def test_actions_are_clipped_and_bad_actions_raise():
 )
 def test_bad_options_raise(options, message):
     with pytest.raises(ValueError, match=message):
-        gym.make("FlexLaunch-v1", **options)
+        gym.make("FlexLaunch-v2", **options)
 
 
 def test_dispersion_pool_varies_the_model_and_stays_deterministic():
     """dispersion > 0 builds a pool of dispersed models; resets pick members from the env's seed."""
-    env = gym.make("FlexLaunch-v1", dispersion=1.0, dispersion_pool=6, turbulence="none")
+    env = gym.make("FlexLaunch-v2", dispersion=1.0, dispersion_pool=6, turbulence="none")
     core = env.unwrapped.core
     assert len(core.members) == 6
     qbar = {member.model.vehicle.flight.dynamic_pressure_pa for member in core.members}
@@ -235,8 +236,8 @@ def test_dispersion_pool_varies_the_model_and_stays_deterministic():
         env.reset(seed=seed)
         picked.add(int(core.member[0]))
     assert len(picked) > 3
-    first = rollout(gym.make("FlexLaunch-v1", dispersion=1.0, dispersion_pool=6), 5, 300)
-    second = rollout(gym.make("FlexLaunch-v1", dispersion=1.0, dispersion_pool=6), 5, 300)
+    first = rollout(gym.make("FlexLaunch-v2", dispersion=1.0, dispersion_pool=6), 5, 300)
+    second = rollout(gym.make("FlexLaunch-v2", dispersion=1.0, dispersion_pool=6), 5, 300)
     np.testing.assert_array_equal(first[0], second[0])
 
 
@@ -244,7 +245,7 @@ def test_vector_env_with_dispersion_equals_single_envs():
     n, seed = 3, 2
     options = {"dispersion": 1.0, "dispersion_pool": 4, "episode_length_s": 0.5}
     vector = FlexLaunchVectorEnv(num_envs=n, **options)
-    singles = [gym.make("FlexLaunch-v1", **options) for _ in range(n)]
+    singles = [gym.make("FlexLaunch-v2", **options) for _ in range(n)]
     vector.reset(seed=seed)
     for i, env in enumerate(singles):
         env.reset(seed=seed + i)
@@ -270,7 +271,7 @@ def test_vector_env_with_dispersion_equals_single_envs():
 )
 def test_more_bad_options_raise(options, message):
     with pytest.raises(ValueError, match=message):
-        gym.make("FlexLaunch-v1", **options)
+        gym.make("FlexLaunch-v2", **options)
 
 
 def test_vector_info_on_autoreset_rows_is_the_new_episode():
@@ -314,7 +315,14 @@ def test_sensed_observation_entries_are_the_named_signals(backend):
     backends: theta_cmd - theta_meas, q_meas, theta_cmd and the previous action."""
     from flexlaunch_env.model.layout import SENSED_OBSERVATION_NAMES, SensedObservation
 
-    env = gym.make("FlexLaunch-v1", backend=backend, sensor_noise_rad=1e-3, sensor_bias_rad=2e-4)
+    env = gym.make(
+        "FlexLaunch-v2",
+        backend=backend,
+        sensor_angle_noise_rad=1e-3,
+        sensor_rate_noise_rad_s=2e-3,
+        sensor_angle_bias_rad=2e-4,
+        sensor_rate_bias_rad_s=-1e-4,
+    )
     assert env.unwrapped.observation_names == SENSED_OBSERVATION_NAMES
     env.reset(seed=3)
     action = np.array([0.4], dtype=np.float32)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import scipy.signal
 
-import flexlaunch_env  # noqa: F401 - registers FlexLaunch-v1
+import flexlaunch_env  # noqa: F401 - registers FlexLaunch-v2
 from flexlaunch_env.env import FlexLaunchVectorEnv
 from flexlaunch_env.model.layout import SIGNAL_NAMES
 from flexlaunch_env.sim import kernel, packing
@@ -23,7 +23,8 @@ CASES = [
     {},  # the design card's vehicle: gyro at 21.5 m, spring-mass sloshing, moderate turbulence
     {"preset": "fig15"},
     {"preset": "fig8"},  # rigid: no modal states, no loads
-    {"observation": "full", "sensor_noise_rad": 1e-4, "sensor_bias_rad": 2e-4, "turbulence": "severe"},
+    {"observation": "full", "sensor_angle_noise_rad": 1e-4, "sensor_rate_bias_rad_s": 2e-4, "turbulence": "severe"},
+    {"sensor_rate_noise_rad_s": 3e-4, "sensor_angle_bias_rad": -2e-4},
     {"command": "schedule", "command_schedule": ((0.0, 1.0), (0.3, -2.0))},
     {"dispersion": 1.0, "dispersion_pool": 5, "command": "random_step"},
     {"n_bending_modes": 2, "sloshing": "paper", "sensor": "ideal", "substeps": 3, "control_rate_hz": 50.0},
@@ -167,7 +168,7 @@ def test_env_streams_give_the_dryden_variance():
 def test_pickled_env_keeps_its_state_views():
     """Unpickled, the core's named arrays still view the arrays the compiled step advances,
     so a reset after unpickling reaches the dynamics."""
-    env = gym.make("FlexLaunch-v1")
+    env = gym.make("FlexLaunch-v2")
     env.reset(seed=0)
     for _ in range(5):
         env.step(np.array([0.3], dtype=np.float32))
@@ -246,7 +247,7 @@ def test_one_layout_names_the_state_vector_and_the_output_row():
     np.testing.assert_array_equal(layout.eta_states(True, model.modes.n_modes), np.arange(7, model.n_states, 2))
     assert layout.OUTPUT_NAMES[layout.Output.THETA_CMD_RAD] == "theta_cmd_rad"
     assert layout.OUTPUT_NAMES[: layout.N_SIGNALS] == layout.SIGNAL_NAMES
-    env = gym.make("FlexLaunch-v1")
+    env = gym.make("FlexLaunch-v2")
     env.reset(seed=0)
     *_, info = env.step(np.zeros(1, dtype=np.float32))
     assert set(layout.SIGNAL_NAMES) <= set(info)
@@ -295,7 +296,7 @@ def test_the_envs_step_through_the_compiled_kernel(monkeypatch):
 
     monkeypatch.setattr(LauncherCore, "step_reference", refuse)
     monkeypatch.setattr(LauncherCore, "_step_reference_resetting", refuse)
-    single = gym.make("FlexLaunch-v1")
+    single = gym.make("FlexLaunch-v2")
     single.reset(seed=0)
     single.step(np.zeros(1, dtype=np.float32))
     vector = FlexLaunchVectorEnv(num_envs=3)
@@ -304,7 +305,7 @@ def test_the_envs_step_through_the_compiled_kernel(monkeypatch):
     adapter = FlexLaunchSB3VecEnv(2)
     adapter.reset()
     adapter.step(np.zeros((2, 1), dtype=np.float32))
-    numpy_env = gym.make("FlexLaunch-v1", backend="numpy")
+    numpy_env = gym.make("FlexLaunch-v2", backend="numpy")
     numpy_env.reset(seed=0)
     with pytest.raises(AssertionError, match="the numpy reference step ran"):
         numpy_env.step(np.zeros(1, dtype=np.float32))
@@ -328,7 +329,7 @@ BOUNDS_SCRIPT = """
 import numpy as np
 from flexlaunch_env.sim.core import LauncherCore, make_config
 scenarios = (
-    dict(max_rate_deg_s=3.0, observation="full", sensor_noise_rad=1e-3, dispersion=1.0, dispersion_pool=3),
+    dict(max_rate_deg_s=3.0, observation="full", sensor_angle_noise_rad=1e-3, dispersion=1.0, dispersion_pool=3),
     dict(command="schedule", command_schedule=((0.1, 3.0),), n_bending_modes=2, substeps=3),
 )
 for options, n in zip(scenarios, (3, 300)):  # 300 envs: the parallel step, its claims and per-thread scratch

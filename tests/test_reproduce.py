@@ -132,13 +132,13 @@ def test_speed_command_writes_json(tmp_path):
 
 @pytest.mark.timing
 def test_single_env_speed_stays_near_pendulum():
-    """Regression guard, a ratio in one run (absolute timings are noise here): FlexLaunch-v1
+    """Regression guard, a ratio in one run (absolute timings are noise here): FlexLaunch-v2
     through gym.make runs at about 1.2x Pendulum-v1 on the 2-core machine; the numpy step ran
     at 0.12x. Below 0.4x the compiled step has fallen out of the path."""
     from flexlaunch_env.tools.speed import single_env_steps_per_s
 
     pendulum = single_env_steps_per_s("Pendulum-v1", 2000)
-    flexlaunch = single_env_steps_per_s("FlexLaunch-v1", 2000)
+    flexlaunch = single_env_steps_per_s("FlexLaunch-v2", 2000)
     assert flexlaunch / pendulum > 0.4
 
 

@@ -13,7 +13,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import flexlaunch_env  # noqa: F401 - registers FlexLaunch-v1
+import flexlaunch_env  # noqa: F401 - registers FlexLaunch-v2
 from baselines.pd import PDController
 
 pytest.importorskip("rerun")
@@ -41,7 +41,7 @@ def fly(env: gym.Env, seed: int) -> list[np.ndarray]:
 
 def test_recorded_episode_verifies_and_holds_the_entities(tmp_path):
     path = tmp_path / "episode.rrd"
-    env = RerunRecorder(gym.make("FlexLaunch-v1", episode_length_s=1.0), path=path, prefix="pd")
+    env = RerunRecorder(gym.make("FlexLaunch-v2", episode_length_s=1.0), path=path, prefix="pd")
     fly(env, 0)
     env.close()
     verified = subprocess.run([RERUN, "rrd", "verify", str(path)], capture_output=True, text=True, env=ENV)
@@ -63,8 +63,8 @@ def test_recorded_episode_verifies_and_holds_the_entities(tmp_path):
 
 
 def test_recording_does_not_change_the_episode_and_skips_episodes(tmp_path):
-    plain = fly(gym.make("FlexLaunch-v1", episode_length_s=0.5), 3)
-    env = RerunRecorder(gym.make("FlexLaunch-v1", episode_length_s=0.5), path=tmp_path / "r.rrd", record_every=2)
+    plain = fly(gym.make("FlexLaunch-v2", episode_length_s=0.5), 3)
+    env = RerunRecorder(gym.make("FlexLaunch-v2", episode_length_s=0.5), path=tmp_path / "r.rrd", record_every=2)
     recorded = fly(env, 3)
     np.testing.assert_array_equal(np.array(plain), np.array(recorded))
     env.reset(seed=4)  # episode 1: not recorded
@@ -75,7 +75,7 @@ def test_recording_does_not_change_the_episode_and_skips_episodes(tmp_path):
 
 def test_unrecorded_episodes_do_no_rerun_work(tmp_path, monkeypatch):
     """Recording off (a skipped episode) calls no rerun API at all: only a boolean test per step."""
-    env = RerunRecorder(gym.make("FlexLaunch-v1", episode_length_s=0.3), path=tmp_path / "r.rrd", record_every=2)
+    env = RerunRecorder(gym.make("FlexLaunch-v2", episode_length_s=0.3), path=tmp_path / "r.rrd", record_every=2)
     fly(env, 0)  # episode 0 is recorded
     env.reset(seed=1)
     env.flush()
@@ -98,7 +98,7 @@ def test_record_video_writes_an_mp4(tmp_path):
     from gymnasium.wrappers import RecordVideo
 
     env = RecordVideo(
-        gym.make("FlexLaunch-v1", render_mode="rgb_array", episode_length_s=0.5),
+        gym.make("FlexLaunch-v2", render_mode="rgb_array", episode_length_s=0.5),
         str(tmp_path / "videos"),
         episode_trigger=lambda episode: True,
         disable_logger=True,
@@ -111,11 +111,11 @@ def test_record_video_writes_an_mp4(tmp_path):
 
 def test_recorder_rejects_ambiguous_sinks(tmp_path):
     with pytest.raises(ValueError, match="exactly one of path"):
-        RerunRecorder(gym.make("FlexLaunch-v1"))
+        RerunRecorder(gym.make("FlexLaunch-v2"))
 
 
 def test_rgb_array_frame_shape_and_it_bends():
-    env = gym.make("FlexLaunch-v1", render_mode="rgb_array", turbulence="none")
+    env = gym.make("FlexLaunch-v2", render_mode="rgb_array", turbulence="none")
     env.reset(seed=0)
     rest = env.render()
     assert rest.shape == (240, 640, 3) and rest.dtype == np.uint8

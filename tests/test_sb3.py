@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import flexlaunch_env  # noqa: F401 - registers FlexLaunch-v1
+import flexlaunch_env  # noqa: F401 - registers FlexLaunch-v2
 from flexlaunch_env.sim.scenarios import presets
 
 sb3_env_checker = pytest.importorskip("stable_baselines3.common.env_checker")
@@ -16,7 +16,7 @@ sb3_env_checker = pytest.importorskip("stable_baselines3.common.env_checker")
 
 @pytest.mark.parametrize("preset", [None, *sorted(presets())])
 def test_sb3_check_env_every_preset(preset):
-    env = gym.make("FlexLaunch-v1", preset=preset).unwrapped
+    env = gym.make("FlexLaunch-v2", preset=preset).unwrapped
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         sb3_env_checker.check_env(env, warn=True)
@@ -30,7 +30,7 @@ def test_sb3_adapter_matches_single_envs_and_autoresets_in_step():
     vec = FlexLaunchSB3VecEnv(n, seed=seed, **options)
     vec.seed(seed)
     observation = vec.reset()
-    singles = [gym.make("FlexLaunch-v1", **options) for _ in range(n)]
+    singles = [gym.make("FlexLaunch-v2", **options) for _ in range(n)]
     expected = np.array([env.reset(seed=seed + i)[0] for i, env in enumerate(singles)])
     np.testing.assert_array_equal(observation, expected)
     actions = np.full((n, 1), 0.1, dtype=np.float32)
@@ -57,7 +57,7 @@ def test_sb3_adapter_second_reset_continues_the_streams():
     vec = FlexLaunchSB3VecEnv(n, seed=seed)
     vec.seed(seed)
     vec.reset()
-    singles = [gym.make("FlexLaunch-v1") for _ in range(n)]
+    singles = [gym.make("FlexLaunch-v2") for _ in range(n)]
     for i, env in enumerate(singles):
         env.reset(seed=seed + i)
     actions = np.full((n, 1), -0.2, dtype=np.float32)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 import pytest
 
-import flexlaunch_env  # noqa: F401 - registers FlexLaunch-v1
+import flexlaunch_env  # noqa: F401 - registers FlexLaunch-v2
 from flexlaunch_env.sim import scenarios
 from flexlaunch_env.sim.scenarios import (
     REGISTRY,
@@ -31,7 +31,8 @@ TEST_NAMES = [
     "fig8", "fig9", "fig10", "fig13", "fig15",
     "step +0.5 deg", "step +1 deg", "step +4 deg", "step +5 deg", "step -2 deg", "step -4 deg",
     "ramp 2 deg/s to 4 deg", "doublet +/-2 deg", "gyro@12m", "gyro@17m", "gyro@25m", "sigma_w 3.5 m/s", "sigma_w 9 m/s",
-    "sensor bias 0.5 deg", "sensor noise 0.1 deg", "dispersion, unseen pool", "dispersion x1.5",
+    "angle bias 0.5 deg", "rate bias 0.1 deg/s", "angle noise 0.1 deg", "rate noise 0.1 deg/s",
+    "dispersion, unseen pool", "dispersion x1.5",
     "rate limit 30 deg/s, 4 deg step",
 ]  # fmt: skip
 
@@ -76,7 +77,7 @@ def test_the_splits_share_no_scenario_and_say_which_test_cases_training_could_dr
 def test_every_test_case_builds_and_the_ramp_reaches_its_end():
     """Each test case makes an env; the ramp's staircase rises 0.1 deg every 0.05 s to 4 deg."""
     for options in split("test").values():
-        gym.make("FlexLaunch-v1", **options).reset(seed=0)
+        gym.make("FlexLaunch-v2", **options).reset(seed=0)
     ramp = split("test")["test/ramp 2 deg/s to 4 deg"]["command_schedule"]
     assert len(ramp) == 40 and ramp[0] == (0.0, 0.1) and ramp[-1] == (1.95, 4.0)
 
@@ -121,7 +122,7 @@ def test_a_registered_scenario_reaches_gym_make(request):
     """gym.make(preset=...) reads the registry at each call; the registry itself is read-only."""
     register(Scenario("fig9_gyro_10m", {**presets()["fig9"], "sensor": "gyro", "x_gyro_m": 10.0}, {"preset"}, "Fig. 9"))
     request.addfinalizer(lambda: scenarios._REGISTRY.pop("fig9_gyro_10m"))
-    env = gym.make("FlexLaunch-v1", preset="fig9_gyro_10m")
+    env = gym.make("FlexLaunch-v2", preset="fig9_gyro_10m")
     assert env.unwrapped.control_settings.x_gyro_m == 10.0
 
 

@@ -24,7 +24,7 @@ def tiny_config(tmp_path: Path, algo: str) -> Path:
     import yaml
 
     document = yaml.safe_load((CONFIGS / f"{algo}.yaml").read_text())
-    block = document["FlexLaunch-v1"]
+    block = document["FlexLaunch-v2"]
     block["hyperparams"].update(TINY[algo])
     block["envs_per_scenario"] = 1
     path = tmp_path / f"{algo}_tiny.yaml"
@@ -61,7 +61,7 @@ def test_same_seed_same_training(tmp_path):
 
 def test_config_validation(tmp_path):
     bad = tmp_path / "bad.yaml"
-    bad.write_text("FlexLaunch-v1:\n  algo: ppo\n  n_timestep: 5\n")
+    bad.write_text("FlexLaunch-v2:\n  algo: ppo\n  n_timestep: 5\n")
     with pytest.raises(ValueError, match=r"unknown key\(s\) \['n_timestep'\]"):
         load_config(bad, "ppo")
     with pytest.raises(ValueError, match="is a 'ppo' config, not 'sac'"):
@@ -71,7 +71,7 @@ def test_config_validation(tmp_path):
 
 
 def test_shipped_policy_flies_the_paper_step_on_v1():
-    """The shipped policy (trained on FlexLaunch-v1) holds the paper's 2 deg step with gyros and
+    """The shipped policy (trained on FlexLaunch-v2) holds the paper's 2 deg step with gyros and
     spring-mass sloshing, no turbulence, for 10 s (measured: within 0.04 deg over the last 3 s),
     and each env of a batch gets the action it would get alone, to float32 round-off (its frame
     stack is per env)."""
@@ -116,7 +116,7 @@ def test_an_interrupted_run_resumes_from_its_checkpoint(tmp_path, algo):
 
     path = tiny_config(tmp_path, algo)
     document = yaml.safe_load(path.read_text())
-    document["FlexLaunch-v1"].update(checkpoint_freq_steps=200, eval_freq_steps=200, dispersion=0.0)
+    document["FlexLaunch-v2"].update(checkpoint_freq_steps=200, eval_freq_steps=200, dispersion=0.0)
     path.write_text(yaml.safe_dump(document))
     out = tmp_path / "run"
     train(algo, path, 5, out, timesteps=250, progress=False)  # as if stopped after the first part

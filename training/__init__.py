@@ -1,1 +1,1 @@
-"""Stable-Baselines3 training for FlexLaunch-v1 (``flexlaunch train``) and policy loading."""
+"""Stable-Baselines3 training for FlexLaunch-v2 (``flexlaunch train``) and policy loading."""

@@ -56,9 +56,9 @@ def load_config(path: Path, algo: str) -> dict[str, Any]:
     if not path.is_file():
         raise ValueError(f"config file {str(path)!r} does not exist")
     document = yaml.safe_load(path.read_text())
-    if not isinstance(document, dict) or "FlexLaunch-v1" not in document:
-        raise ValueError(f"{path}: expected a top-level 'FlexLaunch-v1' block")
-    config = document["FlexLaunch-v1"]
+    if not isinstance(document, dict) or "FlexLaunch-v2" not in document:
+        raise ValueError(f"{path}: expected a top-level 'FlexLaunch-v2' block")
+    config = document["FlexLaunch-v2"]
     unknown = sorted(set(config) - CONFIG_KEYS)
     if unknown:
         raise ValueError(f"{path}: unknown key(s) {unknown}; known: {sorted(CONFIG_KEYS)}")

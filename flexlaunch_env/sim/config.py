@@ -3,7 +3,7 @@
 As dm_control separates a Physics from the Task that reads it, an ``EnvConfig`` is a
 ``PlantConfig`` (the vehicle and its model, actuator, sensors, turbulence, dispersion, control
 rate), a ``TaskConfig`` (command, episode length, reward, episode end, observation), and the
-backend and rendering settings. Users pass the options flat (``gym.make("FlexLaunch-v1",
+backend and rendering settings. Users pass the options flat (``gym.make("FlexLaunch-v2",
 sensor="ideal", episode_length_s=60)``); ``make_config`` sorts each into its part and every
 part validates its own. Each option has exactly one default, here.
 """
@@ -89,8 +89,10 @@ class PlantConfig:
     vehicle_file: str | None = None
     sensor: str = "gyro"
     x_gyro_m: float | None = None  # None: the vehicle file's sensors.gyro_x_m
-    sensor_noise_rad: float = 0.0
-    sensor_bias_rad: float = 0.0
+    sensor_angle_noise_rad: float = 0.0  # standard deviation of the pitch angle's noise
+    sensor_rate_noise_rad_s: float = 0.0  # of the pitch rate's (drawn apart from the angle's)
+    sensor_angle_bias_rad: float = 0.0
+    sensor_rate_bias_rad_s: float = 0.0
     max_deflection_deg: float | None = None  # None: the vehicle file's engine limits
     max_rate_deg_s: float | None = None
     turbulence: str | float = "moderate"
@@ -107,9 +109,10 @@ class PlantConfig:
         _require_count("dispersion_pool", self.dispersion_pool)
         if isinstance(self.dispersion_seed, bool) or not isinstance(self.dispersion_seed, int):
             raise ValueError(f"dispersion_seed must be an integer, got {self.dispersion_seed!r}")
-        for name in ("sensor_noise_rad", "dispersion"):
+        for name in ("sensor_angle_noise_rad", "sensor_rate_noise_rad_s", "dispersion"):
             _require_non_negative(name, getattr(self, name))
-        _require_finite("sensor_bias_rad", self.sensor_bias_rad)
+        for name in ("sensor_angle_bias_rad", "sensor_rate_bias_rad_s"):
+            _require_finite(name, getattr(self, name))
         if self.x_gyro_m is not None:
             _require_finite("x_gyro_m", self.x_gyro_m)
         for name in ("max_deflection_deg", "max_rate_deg_s"):
@@ -121,6 +124,11 @@ class PlantConfig:
     @property
     def dt_s(self) -> float:
         return 1.0 / self.control_rate_hz
+
+    @property
+    def sensor_noisy(self) -> bool:
+        """Whether a step draws sensor noise (two normals, angle then rate)."""
+        return self.sensor_angle_noise_rad > 0.0 or self.sensor_rate_noise_rad_s > 0.0
 
     def model_config(self, gyro_x_m: float) -> ModelConfig:
         """The plant's ModelConfig; ``gyro_x_m`` is the vehicle file's gyro station, used
@@ -171,7 +179,7 @@ class TaskConfig:
 
 @dataclass(frozen=True)
 class EnvConfig:
-    """Options of ``FlexLaunch-v1`` (see the env docstring for each): the plant, the task, and
+    """Options of ``FlexLaunch-v2`` (see the env docstring for each): the plant, the task, and
     the backend and rendering settings."""
 
     plant: PlantConfig = field(default_factory=PlantConfig)
@@ -210,9 +218,18 @@ RUN_OPTIONS = ("backend", "render_exaggeration", "threads")
 OPTIONS = (*PLANT_OPTIONS, *TASK_OPTIONS, *RUN_OPTIONS)
 
 
+_SPLIT = "(FlexLaunch-v2: one value no longer feeds both channels)"
+RETIRED_OPTIONS = {  # name -> what replaced it, and since when
+    "sensor_noise_rad": f"sensor_angle_noise_rad and sensor_rate_noise_rad_s {_SPLIT}",
+    "sensor_bias_rad": f"sensor_angle_bias_rad and sensor_rate_bias_rad_s {_SPLIT}",
+}
+
+
 def make_config(preset: str | None = None, **options: Any) -> EnvConfig:
     """EnvConfig from an optional preset (``scenarios.presets``) plus flat options, each sorted
     into its part; unknown option names raise."""
+    for name in sorted(set(options) & set(RETIRED_OPTIONS)):
+        raise ValueError(f"option {name!r} is retired; use {RETIRED_OPTIONS[name]}")
     unknown = sorted(set(options) - set(OPTIONS))
     if unknown:
         raise ValueError(f"unknown option(s) {unknown}; known options: {sorted(OPTIONS)}")

@@ -227,8 +227,10 @@ class LauncherCore:
             packing.SUBSTEPS: config.plant.substeps,
             packing.VELOCITY_M_S: self.vehicle.flight.velocity_m_s,
             packing.DIVERGENCE_RAD: math.radians(config.task.divergence_deg),
-            packing.SENSOR_NOISE_RAD: config.plant.sensor_noise_rad,
-            packing.SENSOR_BIAS_RAD: config.plant.sensor_bias_rad,
+            packing.SENSOR_ANGLE_NOISE_RAD: config.plant.sensor_angle_noise_rad,
+            packing.SENSOR_ANGLE_BIAS_RAD: config.plant.sensor_angle_bias_rad,
+            packing.SENSOR_RATE_NOISE_RAD_S: config.plant.sensor_rate_noise_rad_s,
+            packing.SENSOR_RATE_BIAS_RAD_S: config.plant.sensor_rate_bias_rad_s,
             packing.MAX_STEPS: config.max_steps,
             packing.FULL_OBSERVATION: float(config.task.observation == "full"),
             packing.USE_SCHEDULE: float(config.task.command == "schedule"),
@@ -336,16 +338,24 @@ class LauncherCore:
         return gust[:, 0] * output[0] + gust[:, 1] * output[1]
 
     def _current_noise(self) -> FloatArray:
-        """This step's standard normals (n_env, 3) from each env's stream, as the compiled step
-        draws them: 2 for the turbulence, then 1 for the sensors (drawn only with sensor noise)."""
-        gust_0, gust_1 = standard_normals(self.streams), standard_normals(self.streams)
-        sensor = standard_normals(self.streams) if self.config.plant.sensor_noise_rad > 0.0 else np.zeros(self.n_envs)
-        return np.column_stack([gust_0, gust_1, sensor])
+        """This step's standard normals (n_env, 4) from each env's stream, as the compiled step
+        draws them: 2 for the turbulence, then the angle's and the rate's sensor noise (drawn only
+        with sensor noise)."""
+        gust = [standard_normals(self.streams), standard_normals(self.streams)]
+        if self.config.plant.sensor_noisy:
+            sensors = [standard_normals(self.streams), standard_normals(self.streams)]
+        else:
+            sensors = [np.zeros(self.n_envs), np.zeros(self.n_envs)]
+        return np.column_stack([*gust, *sensors])
 
     def measurements(self, sensor_noise: FloatArray, exact: FloatArray | None = None, rows: Any = ALL_ROWS) -> FloatArray:
-        """(theta_meas, q_meas), shape (n_rows, 2), with optional noise and bias on both."""
+        """(theta_meas, q_meas), shape (n_rows, 2): each channel with its own bias and noise;
+        ``sensor_noise`` (n_rows, 2) holds the standard normals of the two channels."""
         exact = self.x[rows] @ self.sensor_t if exact is None else exact
-        return task.measured(exact, self.config.plant.sensor_bias_rad, self.config.plant.sensor_noise_rad, sensor_noise[:, None])
+        plant = self.config.plant
+        bias = np.array([plant.sensor_angle_bias_rad, plant.sensor_rate_bias_rad_s])
+        noise = np.array([plant.sensor_angle_noise_rad, plant.sensor_rate_noise_rad_s])
+        return task.measured(exact, bias, noise, sensor_noise)
 
     # ------------------------------------------------------------------ step
     def step(self, action: FloatArray, resetting: np.ndarray | None = None) -> StepResult:
@@ -427,7 +437,7 @@ class LauncherCore:
         )
         reward = task.reward(cost, terminated, config.task.reward.termination_penalty)
         self.previous_action[:] = clipped
-        measured = self.measurements(noise[:, 2], outputs[:, :N_SENSOR_OUTPUTS])
+        measured = self.measurements(noise[:, 2:4], outputs[:, :N_SENSOR_OUTPUTS])
         signals = self.signals(measured, command, eps_cmd, alpha_turb, loads, report)
         columns = [signals[name] for name in SIGNAL_NAMES] + [reward, terminated, truncated, broke_up]
         return StepResult.from_outputs(self.observation(measured, command), np.stack(columns, axis=1).astype(float))
@@ -462,8 +472,8 @@ class LauncherCore:
     def initial_observation(self, rows: Any = ALL_ROWS) -> FloatArray:
         """Observations of the current (just reset) state of the given envs."""
         command = self.command_rad(self.time_s(rows), rows)
-        zeros = np.zeros(self.step_count[rows].size)
-        return self.observation(self.measurements(zeros, rows=rows), command, rows)
+        no_noise = np.zeros((self.step_count[rows].size, N_SENSOR_OUTPUTS))  # the reset state reads bias only
+        return self.observation(self.measurements(no_noise, rows=rows), command, rows)
 
     def _patch_member_qbar(self, loads: dict[str, FloatArray], alpha_turb: FloatArray, rows: Any = ALL_ROWS) -> None:
         """qbar alpha with each env's own (dispersed) dynamic pressure."""
@@ -477,7 +487,7 @@ class LauncherCore:
         alpha_turb = self.alpha_turb_rad(rows)
         loads = self.loads.evaluate(self.x[rows], alpha_turb)  # the reset state has no deformation
         self._patch_member_qbar(loads, alpha_turb, rows)
-        measured = self.measurements(zeros, rows=rows)
+        measured = self.measurements(np.zeros((zeros.size, N_SENSOR_OUTPUTS)), rows=rows)
         command = self.command_rad(self.time_s(rows), rows)
         return self.signals(measured, command, zeros, alpha_turb, loads, StepReport(zeros, zeros), rows)
 

@@ -96,8 +96,10 @@ from flexlaunch_env.sim.packing import (
     RANDOM_STEP_MAX_DEG,
     ROWS_PER_CHUNK,
     SCHEDULE,
-    SENSOR_BIAS_RAD,
-    SENSOR_NOISE_RAD,
+    SENSOR_ANGLE_BIAS_RAD,
+    SENSOR_ANGLE_NOISE_RAD,
+    SENSOR_RATE_BIAS_RAD_S,
+    SENSOR_RATE_NOISE_RAD_S,
     SENSOR_T,
     SERVO_PREDICTION,
     SERVO_STEP_T,
@@ -551,8 +553,10 @@ def _advance_chunk(
             words[c, k] = streams[order[lo + c], k]
     _draw_normals(words, shared, work, width, draws, pending)
     _draw_normals(words, shared, work, width, draws + 1, pending)
-    if shared[SENSOR_NOISE_RAD] > 0.0:
+    noisy = shared[SENSOR_ANGLE_NOISE_RAD] > 0.0 or shared[SENSOR_RATE_NOISE_RAD_S] > 0.0
+    if noisy:  # the angle's, then the rate's (config.PlantConfig.sensor_noisy)
         _draw_normals(words, shared, work, width, draws + 2, pending)
+        _draw_normals(words, shared, work, width, draws + 3, pending)
     n_members = member_params.shape[0]
     for c in range(width):
         row = order[lo + c]
@@ -570,7 +574,8 @@ def _advance_chunk(
         for k in range(STATE_WORDS):
             streams[row, k] = words[c, k]
         gust_draw_0, gust_draw_1 = work[draws, c], work[draws + 1, c]
-        sensor_draw = work[draws + 2, c] if shared[SENSOR_NOISE_RAD] > 0.0 else 0.0
+        angle_draw = work[draws + 2, c] if noisy else 0.0
+        rate_draw = work[draws + 3, c] if noisy else 0.0
         gust_0, gust_1 = floats[row, g_col], floats[row, g_col + 1]
         t, q = GUST_TRANSITION_T, GUST_NOISE_T  # Dryden: one exact step driven by the env's stream
         floats[row, g_col] = gust_0 * shared[t] + gust_1 * shared[t + 2] + gust_draw_0 * shared[q] + gust_draw_1 * shared[q + 2]
@@ -606,8 +611,8 @@ def _advance_chunk(
         reward = _reward(cost, terminated, shared[TERMINATION_PENALTY])
         floats[row, n_states + PREVIOUS_ACTION_COLUMN] = action
 
-        theta_meas = _measured(work[measured, c], shared[SENSOR_BIAS_RAD], shared[SENSOR_NOISE_RAD], sensor_draw)
-        q_meas = _measured(work[measured + 1, c], shared[SENSOR_BIAS_RAD], shared[SENSOR_NOISE_RAD], sensor_draw)
+        theta_meas = _measured(work[measured, c], shared[SENSOR_ANGLE_BIAS_RAD], shared[SENSOR_ANGLE_NOISE_RAD], angle_draw)
+        q_meas = _measured(work[measured + 1, c], shared[SENSOR_RATE_BIAS_RAD_S], shared[SENSOR_RATE_NOISE_RAD_S], rate_draw)
         _write_observation(shared, floats, row, command, theta_meas, q_meas, action, observation)
 
         deflection_time, rate_time = work[limit_time, c], work[limit_time + 1, c]
@@ -794,18 +799,19 @@ def _write_reset_row(
     n_states = floats.shape[1] - N_EXTRA_COLUMNS
     g_col = n_states + GUST_COLUMN
     command = _command_rad(shared, floats, row, n_states, 0.0)
-    bias = _measured(0.0, shared[SENSOR_BIAS_RAD], shared[SENSOR_NOISE_RAD], 0.0)  # the reset state reads bias only
+    angle_bias = _measured(0.0, shared[SENSOR_ANGLE_BIAS_RAD], shared[SENSOR_ANGLE_NOISE_RAD], 0.0)  # reset: bias only
+    rate_bias = _measured(0.0, shared[SENSOR_RATE_BIAS_RAD_S], shared[SENSOR_RATE_NOISE_RAD_S], 0.0)
     gust_m_s = floats[row, g_col] * shared[GUST_OUTPUT] + floats[row, g_col + 1] * shared[GUST_OUTPUT + 1]
     alpha_turb = gust_m_s / shared[VELOCITY_M_S]
     for i in range(out.shape[1]):
         out[row, i] = 0.0
     out[row, Output.THETA_CMD_RAD] = command
-    out[row, Output.THETA_MEAS_RAD] = bias
-    out[row, Output.Q_MEAS_RAD_S] = bias
+    out[row, Output.THETA_MEAS_RAD] = angle_bias
+    out[row, Output.Q_MEAS_RAD_S] = rate_bias
     out[row, Output.ALPHA_TURB_RAD] = alpha_turb
     out[row, Output.GUST_M_S] = gust_m_s
     out[row, Output.QBAR_ALPHA_PA_RAD] = member_params[ints[row, MEMBER], layout[MEMBER_SCALARS, 0]] * alpha_turb
-    _write_observation(shared, floats, row, command, bias, bias, 0.0, observation)  # the reset states are zero
+    _write_observation(shared, floats, row, command, angle_bias, rate_bias, 0.0, observation)  # the reset states are zero
 
 
 @numba.njit(cache=True, fastmath=FUSED_MULTIPLY_ADD)

@@ -32,8 +32,8 @@ from flexlaunch_env.sim.simulator import DiscreteLauncher, zoh
     SUBSTEPS,
     VELOCITY_M_S,
     DIVERGENCE_RAD,
-    SENSOR_NOISE_RAD,
-    SENSOR_BIAS_RAD,
+    SENSOR_ANGLE_NOISE_RAD,
+    SENSOR_ANGLE_BIAS_RAD,
     MAX_STEPS,
     FULL_OBSERVATION,
     USE_SCHEDULE,
@@ -43,8 +43,10 @@ from flexlaunch_env.sim.simulator import DiscreteLauncher, zoh
     RANDOM_STEP_MAX_DEG,
     RANDOM_ONSET_MAX_S,
     PITCH_COMMAND_RAD,
+    SENSOR_RATE_NOISE_RAD_S,
+    SENSOR_RATE_BIAS_RAD_S,
     COST_WEIGHTS,  # (N_COST_WEIGHTS,) RewardWeights.cost_weights, task.step_cost's order
-) = range(19)
+) = range(21)
 N_COST_WEIGHTS = len(RewardWeights.cost_fields())
 GUST_TRANSITION_T = COST_WEIGHTS + N_COST_WEIGHTS  # (2, 2) Dryden transition, transposed
 GUST_NOISE_T = GUST_TRANSITION_T + 4  # (2, 2)
@@ -161,7 +163,7 @@ def max_chunks(n_envs: int, n_members: int) -> int:
 N_INPUTS = 2  # u = (eps_cmd, alpha_turb)
 N_LIMIT_TIMES = 2  # (time on the deflection limit, on the rate limit)
 N_PEAKS = 2  # (peak deflection, peak load fraction)
-N_DRAWS = 3  # a step's standard normals: two for the turbulence, one for the sensors
+N_DRAWS = 4  # a step's standard normals: two for the turbulence, then the angle's and the rate's noise
 N_PENDING = 2  # _draw_normals' bookkeeping (layer, magnitude of a missed word)
 
 

@@ -2,7 +2,7 @@
 
 As dm_control's ``suite.SUITE`` collects every task in one place, ``REGISTRY`` holds every
 named scenario of this project: a name, the env options that make it (``config.EnvConfig``), the
-sets it belongs to and the paper figure it stands for. ``gym.make("FlexLaunch-v1", preset=...)``
+sets it belongs to and the paper figure it stands for. ``gym.make("FlexLaunch-v2", preset=...)``
 takes the ``preset`` set. The benchmark has two splits that share no scenario:
 - ``train``: all that training may draw from. The 24 cases of the matrix {rigid, flexible,
   + sloshing (paper's method), + sloshing (spring-mass)} x {ideal sensors, gyros} x {no,
@@ -170,8 +170,10 @@ def _test_cases() -> dict[str, dict[str, Any]]:
         cases[f"gyro@{station:g}m"] = {**_BASE, "x_gyro_m": station}
     for sigma in (3.5, 9.0):
         cases[f"sigma_w {sigma:g} m/s"] = {**_BASE, "turbulence": sigma}
-    cases["sensor bias 0.5 deg"] = {**_BASE, "sensor_bias_rad": math.radians(0.5)}
-    cases["sensor noise 0.1 deg"] = {**_BASE, "sensor_noise_rad": math.radians(0.1)}
+    cases["angle bias 0.5 deg"] = {**_BASE, "sensor_angle_bias_rad": math.radians(0.5)}
+    cases["rate bias 0.1 deg/s"] = {**_BASE, "sensor_rate_bias_rad_s": math.radians(0.1)}
+    cases["angle noise 0.1 deg"] = {**_BASE, "sensor_angle_noise_rad": math.radians(0.1)}
+    cases["rate noise 0.1 deg/s"] = {**_BASE, "sensor_rate_noise_rad_s": math.radians(0.1)}
     cases["dispersion, unseen pool"] = {**_BASE, "dispersion": 1.0, "dispersion_seed": 101}
     cases["dispersion x1.5"] = {**_BASE, "dispersion": 1.5, "dispersion_seed": 202}
     cases["rate limit 30 deg/s, 4 deg step"] = {**_BASE, "max_rate_deg_s": 30.0, "pitch_command_deg": 4.0}

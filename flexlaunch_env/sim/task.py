@@ -45,11 +45,11 @@ def random_step(amplitude_draw: Any, onset_draw: Any, max_deg: float, onset_max_
     return amplitude_deg * (np.pi / 180.0), onset_max_s * onset_draw
 
 
-def measured(exact: Any, bias_rad: float, noise_rad: float, draw: Any) -> Any:
-    """A sensor reading: the exact output plus the bias and ``noise_rad`` times a standard
-    normal ``draw``; the angle and the rate channel share the error (``sensor_bias_rad``,
-    ``sensor_noise_rad``)."""
-    return exact + (bias_rad + noise_rad * draw)
+def measured(exact: Any, bias: Any, noise: Any, draw: Any) -> Any:
+    """A sensor reading: the exact output plus its ``bias`` and ``noise`` times a standard normal
+    ``draw``, channel by channel (the angle: ``sensor_angle_bias_rad``, ``sensor_angle_noise_rad``;
+    the rate: ``sensor_rate_bias_rad_s``, ``sensor_rate_noise_rad_s``; each its own draw)."""
+    return exact + (bias + noise * draw)
 
 
 def step_cost(error_rad: Any, action: Any, previous_action: Any, load_fraction: Any, engine_moment_n_m: Any, weights: Any) -> Any:

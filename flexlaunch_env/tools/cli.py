@@ -24,7 +24,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     reproduce.add_argument("--json", type=Path, default=None, help="JSON file for the numbers (default: OUT/reproduce.json)")
     reproduce.add_argument("--vehicle", type=Path, default=None, help="vehicle TOML file (default: shipped PacAstro t = 63 s)")
-    speed = commands.add_parser("speed", help="steps/s of FlexLaunch-v1 and its vector env against Pendulum-v1 and CartPole-v1")
+    speed = commands.add_parser("speed", help="steps/s of FlexLaunch-v2 and its vector env against Pendulum-v1 and CartPole-v1")
     speed.add_argument("--json", type=Path, default=None, help="write the measurements to this JSON file")
     speed.add_argument("--steps", type=_positive_int, default=2000, help="single-env steps per round (default 2000)")
     speed.add_argument("--vector-steps", type=_positive_int, default=300, help="vector-env steps per round (default 300)")

@@ -1,4 +1,4 @@
-"""`flexlaunch speed`: steps per second of FlexLaunch-v1 against Gymnasium references, in one run.
+"""`flexlaunch speed`: steps per second of FlexLaunch-v2 against Gymnasium references, in one run.
 
 Timings on a shared machine are noisy, so the claims are ratios to references measured in
 the same run: single env >= 1.0x Pendulum-v1, vector env at 4096 envs >= 100x, and the
@@ -29,7 +29,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-import flexlaunch_env  # noqa: F401 - registers FlexLaunch-v1
+import flexlaunch_env  # noqa: F401 - registers FlexLaunch-v2
 from flexlaunch_env.env import FlexLaunchVectorEnv
 from flexlaunch_env.model.layout import N_OUTPUTS
 from flexlaunch_env.sim import packing
@@ -169,13 +169,13 @@ def single_env_steps_per_s(env_id: str, steps: int, seed: int = 0, **options: An
 
 
 def logged_env_steps_per_s(steps: int, seed: int = 0) -> float:
-    """Steps/s of FlexLaunch-v1 wrapped in the rerun recorder writing an .rrd file."""
+    """Steps/s of FlexLaunch-v2 wrapped in the rerun recorder writing an .rrd file."""
     import tempfile
 
     from flexlaunch_env.tools.rerun_recorder import RerunRecorder
 
     with tempfile.TemporaryDirectory() as directory:
-        env = RerunRecorder(gym.make("FlexLaunch-v1"), path=Path(directory) / "speed.rrd")
+        env = RerunRecorder(gym.make("FlexLaunch-v2"), path=Path(directory) / "speed.rrd")
         rate = timed_steps_per_s(env, steps, seed)
         env.close()
         return rate
@@ -233,11 +233,11 @@ def run_speed(steps: int = 2000, vector_steps: int = 300, rounds: int = ROUNDS, 
         if progress:
             print(message, flush=True)
 
-    say("[1/5] building Pendulum-v1, CartPole-v1, FlexLaunch-v1 (gym.make), the vector envs and CartPoleVectorEnv")
+    say("[1/5] building Pendulum-v1, CartPole-v1, FlexLaunch-v2 (gym.make), the vector envs and CartPoleVectorEnv")
     cases: dict[str, tuple[Callable[[], float], int]] = {
         "pendulum": (single_env_stepper(gym.make("Pendulum-v1"), steps), steps),
         "cartpole": (single_env_stepper(gym.make("CartPole-v1"), steps), steps),
-        "flexlaunch": (single_env_stepper(gym.make("FlexLaunch-v1"), steps), steps),
+        "flexlaunch": (single_env_stepper(gym.make("FlexLaunch-v2"), steps), steps),
     }
     for n in VECTOR_SIZES:
         n_steps = max(vector_steps, steps) if n == 1 else vector_steps
@@ -269,7 +269,7 @@ def run_speed(steps: int = 2000, vector_steps: int = 300, rounds: int = ROUNDS, 
     results: dict[str, Any] = {
         "pendulum_v1_steps_per_s": best["pendulum"],
         "cartpole_v1_steps_per_s": best["cartpole"],
-        "flexlaunch_v1_steps_per_s": best["flexlaunch"],
+        "flexlaunch_steps_per_s": best["flexlaunch"],
         "vector_steps_per_s": {str(n): best[f"vector_{n}"] for n in VECTOR_SIZES},
         "usable_threads": threads,
         "vector4096_one_thread_steps_per_s": best[ONE_THREAD],
@@ -285,9 +285,9 @@ def run_speed(steps: int = 2000, vector_steps: int = 300, rounds: int = ROUNDS, 
     say(f"[4/5] peak memory of the {TARGET_ENVS}-env vector env; rerun logging overhead")
     results["vector4096_peak_mb"] = vector_env_peak_memory_mb(TARGET_ENVS)
     try:
-        results["flexlaunch_v1_logged_steps_per_s"] = logged_env_steps_per_s(steps)
-        unlogged = single_env_steps_per_s("FlexLaunch-v1", steps)  # timed alike: best of REPEATS
-        results["logging_slowdown"] = unlogged / results["flexlaunch_v1_logged_steps_per_s"]
+        results["flexlaunch_logged_steps_per_s"] = logged_env_steps_per_s(steps)
+        unlogged = single_env_steps_per_s("FlexLaunch-v2", steps)  # timed alike: best of REPEATS
+        results["logging_slowdown"] = unlogged / results["flexlaunch_logged_steps_per_s"]
     except ImportError:
         results["logging_slowdown"] = None
     say("[5/5] this machine's limits (matmul, copy bandwidth, two-process scaling) and the kernel's work per env-step")
@@ -308,7 +308,7 @@ def run_speed(steps: int = 2000, vector_steps: int = 300, rounds: int = ROUNDS, 
     pendulum = results["pendulum_v1_steps_per_s"]
     one_thread = best[ONE_THREAD]
     results["ratios"] = {
-        "single_vs_pendulum": results["flexlaunch_v1_steps_per_s"] / pendulum,
+        "single_vs_pendulum": results["flexlaunch_steps_per_s"] / pendulum,
         "vector4096_vs_pendulum": rate / pendulum,
         "vector4096_vs_cartpole_vector4096": rate / best[CARTPOLE_VECTOR],
         "contended_vs_one_thread_quiet": results["vector4096_contended_steps_per_s"] / one_thread,
@@ -349,7 +349,7 @@ def format_speed(results: dict[str, Any]) -> str:
     rows = [
         ("Pendulum-v1 (gym.make)", pendulum),
         ("CartPole-v1 (gym.make)", results["cartpole_v1_steps_per_s"]),
-        ("FlexLaunch-v1 (gym.make)", results["flexlaunch_v1_steps_per_s"]),
+        ("FlexLaunch-v2 (gym.make)", results["flexlaunch_steps_per_s"]),
     ]
     rows += [(f"FlexLaunch vector env, {n} envs", value) for n, value in results["vector_steps_per_s"].items()]
     rows.append((f"FlexLaunch vector env, {TARGET_ENVS} envs, threads=1", results["vector4096_one_thread_steps_per_s"]))

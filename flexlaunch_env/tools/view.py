@@ -13,7 +13,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-import flexlaunch_env  # noqa: F401 - registers FlexLaunch-v1
+import flexlaunch_env  # noqa: F401 - registers FlexLaunch-v2
 
 
 def entity_name(controller_name: str) -> str:
@@ -25,7 +25,7 @@ def record_episode(controller: Any, recording: Any, prefix: str, seed: int, **op
     from flexlaunch_env.env import bind_controller
     from flexlaunch_env.tools.rerun_recorder import RerunRecorder
 
-    env = RerunRecorder(gym.make("FlexLaunch-v1", **options), recording=recording, prefix=prefix)
+    env = RerunRecorder(gym.make("FlexLaunch-v2", **options), recording=recording, prefix=prefix)
     controller = bind_controller(controller, env)
     observation, _ = env.reset(seed=seed)
     state, start = None, np.array([True])

@@ -1,7 +1,7 @@
-# PPO for FlexLaunch-v1 (rl-baselines3-zoo style: one block per env id).
+# PPO for FlexLaunch-v2 (rl-baselines3-zoo style: one block per env id).
 # Trained on the randomised mixture of flexlaunch_env/sim/scenarios.py (training_mixture: the 24
 # benchmark cases x envs_per_scenario).
-FlexLaunch-v1:
+FlexLaunch-v2:
   algo: ppo
   n_timesteps: 6000000
   envs_per_scenario: 2

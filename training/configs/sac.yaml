@@ -1,5 +1,5 @@
-# SAC for FlexLaunch-v1 (rl-baselines3-zoo style). Off-policy: fewer envs, more gradient steps.
-FlexLaunch-v1:
+# SAC for FlexLaunch-v2 (rl-baselines3-zoo style). Off-policy: fewer envs, more gradient steps.
+FlexLaunch-v2:
   algo: sac
   n_timesteps: 1000000
   envs_per_scenario: 1
