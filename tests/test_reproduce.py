@@ -167,3 +167,11 @@ def test_vector_env_speed_stays_far_above_pendulum():
     }
     rates = interleaved_rates(cases, 3)
     assert max(rates["vector"]) / max(rates["pendulum"]) > 30.0
+
+
+def test_the_cli_without_a_command_prints_help_and_has_a_version(capsys):
+    assert main([]) == 0
+    assert "reproduce" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--version"])
+    assert exit_info.value.code == 0 and capsys.readouterr().out.startswith("flexlaunch ")

@@ -16,8 +16,11 @@ def _positive_int(text: str) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from flexlaunch_env import __version__
+
     parser = argparse.ArgumentParser(prog="flexlaunch", description="Aeroelastic launcher model of Mooij & Gransden (2016).")
-    commands = parser.add_subparsers(dest="command", required=True)
+    parser.add_argument("--version", action="version", version=f"flexlaunch {__version__}")
+    commands = parser.add_subparsers(dest="command")
     reproduce = commands.add_parser("reproduce", help="compare this model with the paper's numbers; write report, JSON, figures")
     reproduce.add_argument(
         "--out", type=Path, default=Path("results/reproduce"), help="output directory (default: results/reproduce)"
@@ -126,7 +129,11 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.command is None:  # no command: the help, not an error
+        parser.print_help()
+        return 0
     try:
         if args.command == "reproduce":
             return _reproduce(args)
