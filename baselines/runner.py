@@ -11,8 +11,8 @@ from baselines.lqg import LQGController
 from baselines.pd import PDController
 from flexlaunch_env.sim.scenarios import SPLITS, figure_cases, split
 
-# The final model of the shipped training run (no checkpoint selection on benchmark seeds).
-SHIPPED_POLICY = Path(__file__).resolve().parent.parent / "training" / "policies" / "ppo" / "final_model.zip"
+# The shipped run's best model on validation (training/select.py), never chosen on the test split.
+SHIPPED_POLICY = Path(__file__).resolve().parent.parent / "training" / "policies" / "ppo" / "best_model.zip"
 DEFAULT_EPISODES, QUICK_EPISODES = 20, 3
 
 
