@@ -41,6 +41,8 @@ def controllers(policy: Path | None, with_rl: bool, rl_runs: list[Path] | None =
     """The classical controllers, then the RL policy: the shipped one (or ``policy``), or one per
     training run in ``rl_runs`` (each run's best_model.zip, named by algorithm and seed, grouped
     by algorithm for the statistics over seeds)."""
+    if rl_runs and (policy is not None or not with_rl):
+        raise ValueError("--rl-runs flies the runs' policies: it cannot go with --policy or --no-rl")
     chosen = [controller_by_key(key, policy) for key in CONTROLLER_KEYS if key != "rl"]
     if rl_runs:
         chosen += [rl_run_policy(run) for run in rl_runs]
@@ -62,6 +64,7 @@ def rl_run_policy(run: Path) -> Any:
     group = f"RL ({metadata['algo'].upper()})"
     policy = SB3Policy.load(run / "best_model.zip", name=f"{group} seed {metadata['seed']}")
     policy.group = group  # type: ignore[attr-defined]
+    policy.run = run  # type: ignore[attr-defined]
     return policy
 
 
@@ -92,7 +95,7 @@ def run_benchmark_command(
     )
     results = run_benchmark(chosen, splits, n_episodes)
     if rl_runs:
-        results["algorithms"] = algorithm_summaries(results, chosen, rl_runs)
+        results["algorithms"] = algorithm_summaries(results, chosen)
     paths = write_outputs(results, out_dir, json_path)
     for name in splits:
         for controller, summary in results["controllers"].items():
@@ -127,20 +130,21 @@ def record_figure_cases(chosen: list[Any], path: Path) -> None:
     print(f"recorded the figure cases to {path} (open with: rerun {path})")
 
 
-def algorithm_summaries(results: dict[str, Any], chosen: list[Any], rl_runs: list[Path]) -> dict[str, Any]:
+def algorithm_summaries(results: dict[str, Any], chosen: list[Any]) -> dict[str, Any]:
     """Per RL algorithm: its seeds' names, the aggregate over seeds per split (rliable's IQM over
     the seeds x cases matrix of mean scores, cases as strata), and the run the rule ships
     (``training.select``: best validation return, never the test split)."""
     from training.select import choose
 
-    shipped = choose(list(rl_runs))
-    groups: dict[str, list[str]] = {}
+    groups: dict[str, list[Any]] = {}
     for controller in chosen:
         group = getattr(controller, "group", None)
         if group is not None:
-            groups.setdefault(group, []).append(controller.name)
+            groups.setdefault(group, []).append(controller)
     summaries: dict[str, dict[str, Any]] = {}
-    for group, names in groups.items():
+    for group, members in groups.items():
+        names = [member.name for member in members]
+        shipped = choose([member.run for member in members])  # each algorithm ships its own
         summaries[group] = {"seeds": names, "shipped_run": str(shipped)}
         for split_name, cases in results["splits"].items():
             summaries[group][split_name] = algorithm_aggregate({case: results["scenarios"][case] for case in cases}, names)

@@ -133,9 +133,31 @@ def test_the_shipped_run_is_chosen_on_validation_and_seeds_are_aggregated(tmp_pa
     assert [c.name for c in chosen[-3:]] == ["RL (PPO) seed 0", "RL (PPO) seed 1", "RL (PPO) seed 2"]
     splits = {"test": {"test/fig8": {"preset": "fig8"}}}
     results = benchmark.run_benchmark(chosen, splits, 2, progress=False, horizon_s=2.0)
-    summary = algorithm_summaries(results, chosen, runs)["RL (PPO)"]
+    summary = algorithm_summaries(results, chosen)["RL (PPO)"]
+    with pytest.raises(ValueError, match="cannot go with --policy or --no-rl"):
+        controllers(None, False, runs)
     assert summary["shipped_run"] == str(runs[1]) and summary["seeds"] == [c.name for c in chosen[-3:]]
     part = summary["test"]
     seed_scores = [results["scenarios"]["test/fig8"][name]["score"]["mean"] for name in summary["seeds"]]
     assert part["score"]["iqm"] == pytest.approx(seed_scores[0]) and part["score"]["ci95"] == pytest.approx([seed_scores[0]] * 2)
     assert part["seeds"] == 3 and part["success_rate"] == 1.0
+
+
+def test_the_bootstrap_over_seeds_resamples_seeds_within_each_case(monkeypatch):
+    """rliable's stratified bootstrap: every resampled (seeds x cases) matrix holds, in each case's
+    column, only that case's seed scores; the point estimate is the IQM of the whole matrix."""
+    seeds = ["s0", "s1", "s2"]
+    scores = {"a": [1.0, 2.0, 3.0], "b": [100.0, 200.0, 300.0]}
+    by_case = {
+        case: {seed: {"score": {"mean": value}, "successes": 1, "episodes": 1} for seed, value in zip(seeds, values, strict=True)}
+        for case, values in scores.items()
+    }
+    seen = []
+    original = benchmark.iqm
+    monkeypatch.setattr(benchmark, "iqm", lambda values: seen.append(np.array(values)) or original(values))
+    result = benchmark.algorithm_aggregate(by_case, seeds, resamples=50)
+    assert result["score"]["iqm"] == pytest.approx(original(np.array([[1, 100], [2, 200], [3, 300]], dtype=float)))
+    resamples = [matrix for matrix in seen if matrix.shape == (3, 2)][1:51]  # after the point estimate
+    assert len(resamples) == 50
+    for matrix in resamples:
+        assert set(matrix[:, 0]) <= set(scores["a"]) and set(matrix[:, 1]) <= set(scores["b"])

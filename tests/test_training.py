@@ -129,6 +129,10 @@ def test_an_interrupted_run_resumes_from_its_checkpoint(tmp_path, algo):
 
     newest = latest_checkpoint(out)
     assert newest is not None and newest[1] > metadata["resumed_from_steps"]
+    from stable_baselines3 import PPO, SAC
+
+    final = {"ppo": PPO, "sac": SAC}[algo].load(out / "final_model.zip", device="cpu")
+    assert final.num_timesteps >= 500  # the full budget, counted across both parts
     timesteps = np.load(out / "evaluations.npz")["timesteps"]
     assert timesteps.min() <= metadata["resumed_from_steps"] < timesteps.max()
     if algo == "sac":

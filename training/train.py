@@ -130,10 +130,11 @@ def train(
     """Train one policy; returns the metadata written to ``out_dir/metadata.json``.
 
     ``resume``: continue the run in ``out_dir`` from its newest checkpoint (weights, optimiser
-    state and step count; SAC's replay buffer too) up to the same total. The envs are seeded
-    afresh, so a resumed run is not bit-identical to an uninterrupted one; the validation
-    history and the best model carry over, and the first part's CSV log is kept as
-    ``progress_until_<steps>.csv``."""
+    state and step count; SAC's replay buffer too) up to the same total, evaluating and saving on
+    the uninterrupted run's step grid. The envs are seeded afresh, so a resumed run is not
+    bit-identical to an uninterrupted one; the validation history and the best model carry over
+    (evaluations of the interrupted part after its checkpoint stay in the log), the earlier
+    CSV log is kept as ``progress_until_<steps>.csv`` and ``wall_time_s`` is this part's."""
     import torch
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
@@ -158,8 +159,11 @@ def train(
         buffer = checkpoint[0].parent / f"{CHECKPOINT_PREFIX}_replay_buffer_{checkpoint[1]}_steps.pkl"
         if algo == "sac" and buffer.is_file():
             model.load_replay_buffer(buffer)
-        if (out_dir / "progress.csv").is_file():
-            (out_dir / "progress.csv").rename(out_dir / f"progress_until_{checkpoint[1]}.csv")
+        if (out_dir / "progress.csv").is_file():  # kept, under a name no later resume reuses
+            kept, part = out_dir / f"progress_until_{checkpoint[1]}.csv", 2
+            while kept.exists():
+                kept, part = out_dir / f"progress_until_{checkpoint[1]}_{part}.csv", part + 1
+            (out_dir / "progress.csv").rename(kept)
     else:
         model = algorithm(
             config["policy"],
@@ -181,21 +185,19 @@ def train(
         deterministic=True,
         verbose=0,
     )
-    if checkpoint is not None:
-        _continue_validation_log(validation, out_dir / "evaluations.npz", checkpoint[1])
-    callbacks = CallbackList(
-        [
-            validation,
-            CheckpointCallback(
-                save_freq=max(config["checkpoint_freq_steps"] // n_envs, 1),
-                save_path=str(out_dir / "checkpoints"),
-                name_prefix=CHECKPOINT_PREFIX,
-                save_replay_buffer=algo == "sac",
-            ),
-        ]
+    checkpoints = CheckpointCallback(
+        save_freq=max(config["checkpoint_freq_steps"] // n_envs, 1),
+        save_path=str(out_dir / "checkpoints"),
+        name_prefix=CHECKPOINT_PREFIX,
+        save_replay_buffer=algo == "sac",
     )
-    start = time.perf_counter()
     done = model.num_timesteps if checkpoint is not None else 0
+    if checkpoint is not None:
+        _continue_validation_log(validation, out_dir / "evaluations.npz")
+        for callback in (validation, checkpoints):  # evaluate and save on the uninterrupted run's grid
+            callback.n_calls = done // n_envs
+    callbacks = CallbackList([validation, checkpoints])
+    start = time.perf_counter()
     model.learn(
         total_timesteps=max(total - done, 0), callback=callbacks, progress_bar=progress, reset_num_timesteps=checkpoint is None
     )
@@ -221,18 +223,18 @@ def train(
     return metadata
 
 
-def _continue_validation_log(validation: Any, log: Path, until_steps: int) -> None:
-    """Give a resumed run's EvalCallback the evaluations made up to the checkpoint, so its log and
-    its best model carry over (SB3 starts both afresh)."""
+def _continue_validation_log(validation: Any, log: Path) -> None:
+    """Give a resumed run's EvalCallback every evaluation made so far, those after the checkpoint
+    included (best_model.zip may come from one of them), so its log and its best model carry
+    over consistently (SB3 starts both afresh): the resumed part's evaluations follow them."""
     if not log.is_file():
         return
     previous = np.load(log)
-    keep = previous["timesteps"] <= until_steps
-    validation.evaluations_timesteps = list(previous["timesteps"][keep])
-    validation.evaluations_results = [list(row) for row in previous["results"][keep]]
-    validation.evaluations_length = [list(row) for row in previous["ep_lengths"][keep]]
-    if keep.any():
-        validation.best_mean_reward = float(previous["results"][keep].mean(axis=1).max())
+    validation.evaluations_timesteps = list(previous["timesteps"])
+    validation.evaluations_results = [list(row) for row in previous["results"]]
+    validation.evaluations_length = [list(row) for row in previous["ep_lengths"]]
+    if len(previous["timesteps"]):
+        validation.best_mean_reward = float(previous["results"].mean(axis=1).max())
 
 
 def plot_learning_curve(out_dir: Path) -> Path | None:
