@@ -35,6 +35,7 @@ import scipy.stats
 
 from flexlaunch_env.env import FlexLaunchVectorEnv, bind_controller
 from flexlaunch_env.sim import task
+from flexlaunch_env.sim.config import make_config
 from flexlaunch_env.sim.scenarios import figure_cases
 from flexlaunch_env.sim.turbulence import sigma_w_for
 
@@ -105,10 +106,9 @@ def run_episodes(
     """Fly ``n_episodes`` of one scenario for ``horizon_s`` in one batch (one episode if the case
     is deterministic); episode i uses seed + i."""
     options = {**scenario, "episode_length_s": horizon_s}
-    probe = FlexLaunchVectorEnv(num_envs=1, **options)
-    deterministic = is_deterministic(probe.config)
+    deterministic = is_deterministic(make_config(**options))  # from the options: no env built to ask
     n = 1 if deterministic else n_episodes
-    env = probe if n == 1 else FlexLaunchVectorEnv(num_envs=n, **options)
+    env = FlexLaunchVectorEnv(num_envs=n, **options)
     controller = bind_controller(controller, env)
     observation, _ = env.reset(seed=seed)
     dt, steps = env.config.plant.dt_s, env.config.max_steps
