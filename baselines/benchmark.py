@@ -26,6 +26,7 @@ import json
 import math
 import time
 import zlib
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -101,16 +102,26 @@ def failure_step_cost(config: Any) -> float:
 
 
 def run_episodes(
-    controller: Controller, scenario: dict[str, Any], n_episodes: int, seed: int, horizon_s: float = HORIZON_S
+    controller: Controller,
+    scenario: dict[str, Any],
+    n_episodes: int,
+    seed: int,
+    horizon_s: float = HORIZON_S,
+    *,
+    seeds: Sequence[int] | None = None,
+    keep_trace: bool = True,
+    linear: bool = True,
 ) -> EpisodeBatch:
     """Fly ``n_episodes`` of one scenario for ``horizon_s`` in one batch (one episode if the case
-    is deterministic); episode i uses seed + i."""
+    is deterministic); episode i uses seed + i. With ``seeds``, one episode per given seed
+    instead (``n_episodes`` and ``seed`` unused: a Monte Carlo chunk). ``keep_trace``: record
+    episode 0's time history; ``linear``: the bound controller's linear verdict per model."""
     options = {**scenario, "episode_length_s": horizon_s}
-    deterministic = is_deterministic(make_config(**options))  # from the options: no env built to ask
-    n = 1 if deterministic else n_episodes
+    deterministic = seeds is None and is_deterministic(make_config(**options))  # from the options: no env built to ask
+    n = len(seeds) if seeds is not None else (1 if deterministic else n_episodes)
     env = FlexLaunchVectorEnv(num_envs=n, **options)
     controller = bind_controller(controller, env)
-    observation, _ = env.reset(seed=seed)
+    observation, _ = env.reset(seed=list[int | None](seeds) if seeds is not None else seed)
     dt, steps = env.config.plant.dt_s, env.config.max_steps
     step_rad = _step_size_rad(env)
     worst = failure_step_cost(env.config)
@@ -132,7 +143,7 @@ def run_episodes(
         episode_start[:] = False
         observation, _, terminated, truncated, info = env.step(action)
         _accumulate(info, alive, sums, peaks, last_outside, dt, step_rad)
-        if alive[0]:
+        if keep_trace and alive[0]:
             _record_trace(trace, info)
         ended = terminated & alive
         flying = alive & ~terminated
@@ -174,7 +185,7 @@ def run_episodes(
         metrics,
         traces,
         deterministic,
-        linear_verdict(controller, env),
+        linear_verdict(controller, env) if linear else None,
         horizon_s,
     )
 

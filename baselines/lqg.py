@@ -82,8 +82,11 @@ class LQGController:
 
     def for_env(self, env: Any) -> LQGController:
         """Gains for the env's nominal model, limits, control period, turbulence and reward."""
+        from flexlaunch_env.sim.threads import one_blas_thread
+
         core = env.unwrapped.core
-        return replace(self, gains=design_gains(core, self.design))
+        with one_blas_thread():
+            return replace(self, gains=design_gains(core, self.design))
 
     def predict(
         self,

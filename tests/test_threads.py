@@ -178,3 +178,25 @@ def test_a_count_pickled_on_a_larger_machine_is_clamped_with_a_warning(monkeypat
         assert ThreadTuner.for_setting(2, clamp=True).counts == (1,)
     with pytest.raises(ValueError, match="threads = 2"):
         ThreadTuner.for_setting(2)
+
+
+def test_model_building_on_one_blas_thread_gives_the_same_model():
+    """Protects one_blas_thread's claim: building the dispersion pool with BLAS on one thread
+    (LauncherCore does) gives exactly the matrices the default thread pool gives, so the speed-up
+    (an 86-DOF eigh 80-120 ms against 1-2 ms with a busy core) changes no result."""
+    from threadpoolctl import threadpool_limits
+
+    from flexlaunch_env.sim.plant import actuator_limits, build_member, build_members
+
+    config = make_config(dispersion=1.0, dispersion_pool=3)
+    core = LauncherCore(config, 1)  # built on one BLAS thread
+    limits = actuator_limits(core.vehicle, config.plant)
+    build_member.cache_clear()
+    with threadpool_limits(limits=2, user_api="blas"):
+        again = build_members(core.vehicle, config.plant, limits)
+    build_member.cache_clear()
+    for ours, theirs in zip(core.members, again, strict=True):
+        assert ours is not theirs
+        assert np.array_equal(ours.simulator.phi, theirs.simulator.phi)
+        assert np.array_equal(ours.loads.stacked, theirs.loads.stacked)
+        assert np.array_equal(ours.model.modes.shapes, theirs.model.modes.shapes)

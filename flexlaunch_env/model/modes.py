@@ -120,11 +120,7 @@ def solve_modes(beam: BeamModel) -> tuple[FloatArray, FloatArray]:
     (translation and rotation), so elastic modes carry no net momentum to round-off.
     Returns (omega (n_modes,), shapes (n_dof, n_modes)).
     """
-    rigid = np.column_stack([beam.rigid_translation(), beam.rigid_linear_field(0.0)])
-    strain = np.abs(rigid.T @ beam.stiffness_matrix @ rigid).max()
-    if strain > 1e-9 * np.abs(beam.stiffness_matrix).max():
-        raise ValueError("the stiffness matrix strains the rigid-body modes: the beam is not free-free")
-    basis = scipy.linalg.null_space((beam.mass_matrix @ rigid).T)
+    basis = _elastic_basis(beam)
     eigenvalues, reduced = scipy.linalg.eigh(basis.T @ beam.stiffness_matrix @ basis, basis.T @ beam.mass_matrix @ basis)
     if eigenvalues[0] <= 0.0:
         raise ValueError(f"non-positive elastic eigenvalue {eigenvalues[0]:.3g}: the structure has a mechanism")
@@ -134,6 +130,25 @@ def solve_modes(beam: BeamModel) -> tuple[FloatArray, FloatArray]:
     largest = shapes[np.argmax(np.abs(shapes[: beam.n_beam_dof : 2, :]), axis=0) * 2, np.arange(shapes.shape[1])]
     reference = np.where(np.abs(nose_translation) > 1e-3 * np.abs(largest), nose_translation, largest)
     return omega, shapes * np.sign(reference)
+
+
+def _elastic_basis(beam: BeamModel) -> FloatArray:
+    """An orthonormal basis of the DOFs M-orthogonal to the rigid-body modes (``solve_modes``)."""
+    rigid = np.column_stack([beam.rigid_translation(), beam.rigid_linear_field(0.0)])
+    strain = np.abs(rigid.T @ beam.stiffness_matrix @ rigid).max()
+    if strain > 1e-9 * np.abs(beam.stiffness_matrix).max():
+        raise ValueError("the stiffness matrix strains the rigid-body modes: the beam is not free-free")
+    return scipy.linalg.null_space((beam.mass_matrix @ rigid).T)
+
+
+def lowest_elastic_frequency(beam: BeamModel) -> float:
+    """The lowest elastic omega (rad/s) of ``solve_modes``, from that one eigenvalue alone
+    (a fraction of the full solve's cost; equal to it to round-off)."""
+    basis = _elastic_basis(beam)
+    (eigenvalue,) = scipy.linalg.eigh(
+        basis.T @ beam.stiffness_matrix @ basis, basis.T @ beam.mass_matrix @ basis, eigvals_only=True, subset_by_index=[0, 0]
+    )
+    return float(np.sqrt(eigenvalue))
 
 
 def compute_modes(vehicle: Vehicle, sloshing: str = "none", shear_deformation: bool = True) -> ModalData:
@@ -162,7 +177,7 @@ def compute_modes(vehicle: Vehicle, sloshing: str = "none", shear_deformation: b
         omega, shapes = solve_modes(beam)
         zeta = np.full(omega.size, zeta_s)
     if n_slosh:
-        first_dry_bending = solve_modes(build_beam(vehicle, shear_deformation=shear_deformation))[0][0]
+        first_dry_bending = lowest_elastic_frequency(build_beam(vehicle, shear_deformation=shear_deformation))
         if omega[n_slosh - 1] >= first_dry_bending:
             raise ValueError(
                 f"sloshing model {sloshing!r}: slosh mode {omega[n_slosh - 1]:.1f} rad/s is not below the first "

@@ -15,6 +15,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from flexlaunch_env.model.statespace import ModelConfig
 from flexlaunch_env.sim.scenarios import presets
 from flexlaunch_env.sim.threads import AUTO, check_threads
@@ -24,6 +26,7 @@ SENSORS = ("ideal", "gyro")
 OBSERVATIONS = ("sensed", "full")
 COMMAND_KINDS = ("step", "random_step", "schedule")
 BACKENDS = ("compiled", "numpy")
+DEFAULT_DISPERSION_POOL = 16
 
 
 @dataclass(frozen=True)
@@ -99,11 +102,19 @@ class PlantConfig:
     control_rate_hz: float = 100.0
     substeps: int = 10
     dispersion: float = 0.0
-    dispersion_pool: int = 16
+    dispersion_pool: int = DEFAULT_DISPERSION_POOL
     dispersion_seed: int = 0
+    # The pool's dispersed members one per seed (each its own draw), in place of dispersion_pool
+    # and dispersion_seed: a Monte Carlo flight's model, rebuilt from its seed alone.
+    dispersion_seeds: tuple[int, ...] | None = None
+    # None: each reset draws the env's member; an int: every env flies that member of the pool
+    # (0 is the nominal); one int per env: env j flies member j's entry. The draw is made either
+    # way, so an env's random stream does not depend on this option.
+    dispersion_member: int | tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
         _check_choice("sensor", self.sensor, SENSORS)
+        self._check_dispersion_pool()
         _require_positive("control_rate_hz", self.control_rate_hz)
         _require_count("substeps", self.substeps)
         _require_count("dispersion_pool", self.dispersion_pool)
@@ -120,6 +131,42 @@ class PlantConfig:
                 _require_positive(name, getattr(self, name))
         self.model_config(gyro_x_m=0.0)  # validates n_bending_modes, sloshing, damping and the convention
         sigma_w_for(self.turbulence)
+
+    def _check_dispersion_pool(self) -> None:
+        for name in ("dispersion_seeds", "dispersion_member"):
+            value = getattr(self, name)
+            if isinstance(value, list | np.ndarray):  # frozen and hashable: kept as a tuple
+                object.__setattr__(self, name, tuple(int(v) if isinstance(v, np.integer) else v for v in value))
+        if self.dispersion_seeds is not None:
+            seeds = self.dispersion_seeds
+            if not isinstance(seeds, tuple) or not seeds or not all(_is_int(seed) and seed >= 0 for seed in seeds):
+                raise ValueError(f"dispersion_seeds must be a non-empty list of non-negative integers, got {seeds!r}")
+            if self.dispersion_pool != DEFAULT_DISPERSION_POOL or self.dispersion_seed != 0:
+                raise ValueError(
+                    "dispersion_seeds gives the pool (the nominal and one member per seed): leave dispersion_pool"
+                    f" and dispersion_seed unset, got dispersion_pool = {self.dispersion_pool}, dispersion_seed ="
+                    f" {self.dispersion_seed}"
+                )
+            if self.dispersion <= 0.0:
+                raise ValueError(
+                    f"dispersion_seeds draws dispersed members: dispersion must be positive, got {self.dispersion!r}"
+                )
+        member = self.dispersion_member
+        if member is None:
+            return
+        entries = member if isinstance(member, tuple) else (member,)
+        if not entries or not all(_is_int(entry) and 0 <= entry < self.pool_size for entry in entries):
+            raise ValueError(
+                f"dispersion_member must be None, a member index or one index per env, each in [0, {self.pool_size})"
+                f" (the pool has {self.pool_size} member(s)), got {member!r}"
+            )
+
+    @property
+    def pool_size(self) -> int:
+        """Members of the dispersion pool (``plant.build_members``): the nominal, then the draws."""
+        if self.dispersion == 0.0:
+            return 1
+        return 1 + len(self.dispersion_seeds) if self.dispersion_seeds is not None else self.dispersion_pool
 
     @property
     def dt_s(self) -> float:
@@ -265,6 +312,10 @@ def _require_positive(name: str, value: Any) -> None:
 def _require_non_negative(name: str, value: Any) -> None:
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
         raise ValueError(f"{name} must be a non-negative number, got {value!r}")
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int | np.integer) and not isinstance(value, bool)
 
 
 def _require_count(name: str, value: Any) -> None:

@@ -49,7 +49,7 @@ from flexlaunch_env.sim.noise import STATE_WORDS, seed_state, standard_normals, 
 from flexlaunch_env.sim.packing import BatchState, KernelData, Workspace, member_fields
 from flexlaunch_env.sim.plant import actuator_limits, build_members, peak_station_columns
 from flexlaunch_env.sim.simulator import StepReport
-from flexlaunch_env.sim.threads import ThreadTuner
+from flexlaunch_env.sim.threads import ThreadTuner, one_blas_thread
 from flexlaunch_env.sim.turbulence import DrydenVertical, sigma_w_for
 
 ALL_ROWS = slice(None)  # default row index of the per-env signal helpers
@@ -117,6 +117,18 @@ class StepResult(NamedTuple):
         return dict(zip(SIGNAL_NAMES, self.signals.T, strict=True))
 
 
+def pinned_members(plant: PlantConfig, n_envs: int) -> np.ndarray:
+    """Each env's pinned member (``PlantConfig.dispersion_member``), -1 where resets draw it."""
+    member = plant.dispersion_member
+    if member is None:
+        return np.full(n_envs, -1, dtype=np.int64)
+    if isinstance(member, tuple):
+        if len(member) != n_envs:
+            raise ValueError(f"dispersion_member gives {len(member)} members for {n_envs} envs: give one per env, or one int")
+        return np.array(member, dtype=np.int64)
+    return np.full(n_envs, member, dtype=np.int64)
+
+
 class LauncherCore:
     """n_env launchers of one configuration; all per-env arrays have leading dimension n_env."""
 
@@ -130,7 +142,8 @@ class LauncherCore:
         self.vehicle = vehicle if vehicle is not None else load_vehicle(config.plant.vehicle_file)
         self.limits = actuator_limits(self.vehicle, config.plant)
         self.action_scale_rad = self.limits.max_deflection_rad
-        self.members = build_members(self.vehicle, config.plant, self.limits)
+        with one_blas_thread():
+            self.members = build_members(self.vehicle, config.plant, self.limits)
         self.model: LinearModel = self.members[0].model
         self.simulator, self.loads = self.members[0].simulator, self.members[0].loads
         self.sensor_t = self.model.C.T.copy()
@@ -139,8 +152,9 @@ class LauncherCore:
         # Per-env arrays live packed in the compiled step's state; the attributes named in
         # _STATE_VIEWS are views into it, and every update writes through them in place.
         floats = np.zeros((n_envs, n_x + packing.N_EXTRA_COLUMNS))
-        ints = np.zeros((n_envs, 2), dtype=np.int64)
+        ints = np.zeros((n_envs, packing.N_INT_COLUMNS), dtype=np.int64)
         ints[:, packing.STEP_COUNT] = -1  # not reset yet
+        ints[:, packing.PINNED_MEMBER] = pinned_members(config.plant, n_envs)
         self.state = BatchState(floats, ints, np.zeros((n_envs, STATE_WORDS), dtype=np.uint64))
         self._member_qbar_pa = np.array([m.model.vehicle.flight.dynamic_pressure_pa for m in self.members])
         self.kernel_data = self._kernel_data()
@@ -285,7 +299,9 @@ class LauncherCore:
             return
         streams = self.streams[rows]  # a copy: the draws below advance it, then it is written back
         config = self.config
-        self.member[rows] = (uniforms(streams) * len(self.members)).astype(np.int64) if len(self.members) > 1 else 0
+        drawn = (uniforms(streams) * len(self.members)).astype(np.int64) if len(self.members) > 1 else 0
+        pinned = self.state.ints[rows, packing.PINNED_MEMBER]
+        self.member[rows] = np.where(pinned < 0, drawn, pinned)  # the draw is made either way (kernel._reset_row)
         self.x[rows] = 0.0
         self.step_count[rows] = 0
         self.previous_action[rows] = 0.0

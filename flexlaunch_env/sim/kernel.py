@@ -89,6 +89,7 @@ from flexlaunch_env.sim.packing import (
     N_EXTRA_COLUMNS,
     ONSET_COLUMN,
     PARALLEL_FROM_ENVS,
+    PINNED_MEMBER,
     PITCH_COMMAND_RAD,
     PREVIOUS_ACTION_COLUMN,
     RANDOM_ONSET_MAX_S,
@@ -764,7 +765,8 @@ def _reset_row(shared: FloatArray, floats: FloatArray, ints: np.ndarray, streams
     """Reset env ``row`` from its stream, in the order of ``LauncherCore.reset_rows``'s numpy
     version: dispersion member, step amplitude and onset, stationary Dryden state."""
     n_states = floats.shape[1] - N_EXTRA_COLUMNS
-    ints[row, MEMBER] = int(uniform(streams, row) * n_members) if n_members > 1 else 0
+    drawn = int(uniform(streams, row) * n_members) if n_members > 1 else 0  # drawn even when pinned
+    ints[row, MEMBER] = drawn if ints[row, PINNED_MEMBER] < 0 else ints[row, PINNED_MEMBER]
     ints[row, STEP_COUNT] = 0
     for k in range(floats.shape[1]):
         floats[row, k] = 0.0

@@ -77,8 +77,9 @@ SCHEDULE = ZIGGURAT_F + ZIGGURAT_LAYERS  # (k, 2) rows (t_s, theta_cmd_rad) to t
 # floats (n_env, n_states + 7): x, then these columns after the states.
 GUST_COLUMN, PREVIOUS_ACTION_COLUMN, LIMIT_TIME_COLUMN, ONSET_COLUMN, AMPLITUDE_COLUMN = 0, 2, 3, 5, 6
 N_EXTRA_COLUMNS = 7
-# ints (n_env, 2)
-STEP_COUNT, MEMBER = 0, 1
+# ints (n_env, 3): PINNED_MEMBER is the plant's dispersion_member per env, -1 for a drawn one
+STEP_COUNT, MEMBER, PINNED_MEMBER = 0, 1, 2
+N_INT_COLUMNS = 3
 
 ROWS_PER_CHUNK = 64  # envs per parallel work item (scratch arrays are per chunk)
 CACHE_LINE_BYTES = 64
@@ -211,7 +212,7 @@ class BatchState(NamedTuple):
     """The mutable per-env arrays the kernel advances in place (the core's attributes view them)."""
 
     floats: FloatArray  # (n_env, n_states + N_EXTRA_COLUMNS): x, gust, previous action, limit times, onset, amplitude
-    ints: np.ndarray  # (n_env, 2) int64: step count (-1 before the first reset), dispersion member
+    ints: np.ndarray  # (n_env, N_INT_COLUMNS) int64: step count (-1 before the first reset), member, pinned member
     streams: np.ndarray  # (n_env, 4) uint64 random stream per env (noise.py)
 
 

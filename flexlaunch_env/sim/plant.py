@@ -123,9 +123,12 @@ def actuator_limits(vehicle: Vehicle, plant: PlantConfig) -> ActuatorLimits:
 
 
 def build_members(vehicle: Vehicle, plant: PlantConfig, limits: ActuatorLimits) -> list[Member]:
-    """Member 0 is the nominal model; with dispersion > 0, pool - 1 dispersed ones follow."""
+    """Member 0 is the nominal model; with dispersion > 0, pool - 1 dispersed ones follow (drawn
+    from one stream seeded by dispersion_seed, or one per seed of dispersion_seeds)."""
     vehicles = [vehicle]
-    if plant.dispersion > 0.0:
+    if plant.dispersion > 0.0 and plant.dispersion_seeds is not None:  # one draw per seed
+        vehicles += [dispersed_vehicle(vehicle, plant.dispersion, np.random.default_rng(seed)) for seed in plant.dispersion_seeds]
+    elif plant.dispersion > 0.0:
         rng = np.random.default_rng(plant.dispersion_seed)
         vehicles += [dispersed_vehicle(vehicle, plant.dispersion, rng) for _ in range(plant.dispersion_pool - 1)]
     model_config = plant.model_config(vehicle.gyro_x_m)

@@ -18,6 +18,7 @@ changes nothing but the speed.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import time
@@ -33,6 +34,17 @@ HISTORY = 5  # step times kept per thread count; their median is robust to one h
 PROBE_BUDGET = 0.01  # the share of time all probes of slower counts together may cost
 MIN_PROBE_INTERVAL = 16  # steps between probes of a count, at least
 MAX_PROBE_INTERVAL = 8192  # and at most (a few seconds at 4096 envs), so a count that became fast is found again
+
+
+def one_blas_thread() -> contextlib.AbstractContextManager[Any]:
+    """BLAS and LAPACK on one thread (threadpoolctl) for the small dense problems of model
+    building and controller design (an 86-DOF generalised eigenproblem, a 30-state Riccati
+    equation). OpenBLAS's thread pool costs more than it gives at these sizes, and with one core
+    busy far more: an 86-DOF ``eigh`` measured 80-120 ms against 1-2 ms on one thread, a pool
+    member 80 against 10 ms. The results are bit-identical (a test holds it)."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 def usable_threads() -> int:

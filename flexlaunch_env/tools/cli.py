@@ -62,6 +62,31 @@ def _parser() -> argparse.ArgumentParser:
     view.add_argument("--seed", type=int, default=0)
     view.add_argument("--policy", type=Path, default=None, help="SB3 policy zip (default: the shipped policy)")
 
+    mc = commands.add_parser(
+        "montecarlo", help="one controller on N dispersed flights (Ray or in-process): success bound, load percentiles"
+    )
+    mc.add_argument("--controller", choices=["pd", "filtered_pd", "lqg", "rl"], help="required, except with --replay")
+    mc.add_argument(
+        "--samples", type=int, help="flights, each a dispersed model and its own seed (required, except with --replay)"
+    )
+    mc.add_argument("--preset", default=None, help="scenario preset (default: the env's defaults)")
+    mc.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE", help="an env option (JSON value)")
+    mc.add_argument("--seed", type=int, default=0, help="campaign seed: every flight's model and seed derive from it")
+    mc.add_argument("--models", type=int, default=None, help="distinct dispersed models (default: samples, at most 1024)")
+    mc.add_argument("--dispersion", type=float, default=1.0, help="scale of plant.DISPERSION_RANGES (default 1)")
+    mc.add_argument("--horizon-s", type=float, default=60.0, help="flight length (default 60 s)")
+    mc.add_argument("--chunk-flights", type=int, default=1024, help="flights per task, one vector-env batch (default 1024)")
+    mc.add_argument("--confidence", type=float, default=0.9, help="confidence of the success lower bound (default 0.9)")
+    mc.add_argument("--policy", type=Path, default=None, help="SB3 policy zip for --controller rl (default: the shipped one)")
+    mc.add_argument("--out", type=Path, default=None, help="output directory (default: results/montecarlo/CONTROLLER)")
+    mc.add_argument("--json", type=Path, default=None, help="summary JSON (default: OUT/montecarlo.json)")
+    mc.add_argument("--ray-address", default=None, help="a Ray cluster (HOST:PORT or auto); default: a local Ray")
+    mc.add_argument("--workers", type=int, default=None, help="parallel tasks (default: the CPUs; 1: in-process, no Ray)")
+    mc.add_argument("--resume", action="store_true", help="continue the campaign in --out, keeping its finished chunks")
+    mc.add_argument("--no-progress", action="store_true", help="no progress bar")
+    mc.add_argument("--replay", type=int, default=None, metavar="FLIGHT", help="fly one flight of the campaign in --out again")
+    mc.add_argument("--rerun", type=Path, default=None, help="with --replay: record the flight to this .rrd file")
+
     train = commands.add_parser("train", help="train an SB3 policy on the randomised scenario mixture")
     train.add_argument("--algo", choices=["ppo", "sac"], required=True)
     train.add_argument("--config", type=Path, required=True, help="YAML config (training/configs/*.yaml)")
@@ -102,6 +127,85 @@ def _train(args: argparse.Namespace) -> int:
     metadata = train(args.algo, args.config, args.seed, out, args.timesteps, progress=not args.no_progress, resume=args.resume)
     print(f"done in {metadata['wall_time_s']:.0f} s: {out / 'best_model.zip'}, {out / 'learning_curve.png'}")
     return 0
+
+
+def _option(text: str) -> tuple[str, object]:
+    import json
+
+    key, separator, value = text.partition("=")
+    if not separator or not key:
+        raise ValueError(f"--set {text!r}: expected KEY=VALUE (a JSON value, or a bare string)")
+    try:
+        return key, json.loads(value)
+    except json.JSONDecodeError:
+        return key, value
+
+
+def _montecarlo(args: argparse.Namespace) -> int:
+    from baselines.campaign import check_ray_address, check_workers
+    from baselines.montecarlo import Campaign, run_montecarlo_command
+
+    out = args.out if args.out is not None else Path("results/montecarlo") / str(args.controller)
+    if args.replay is not None:
+        return _replay(out, args.replay, args.rerun)
+    if args.rerun is not None:
+        raise ValueError("--rerun records a replayed flight: give --replay FLIGHT")
+    campaign = Campaign(
+        controller=args.controller,
+        samples=args.samples,
+        preset=args.preset,
+        seed=args.seed,
+        dispersion=args.dispersion,
+        models=args.models,
+        horizon_s=args.horizon_s,
+        options=dict(_option(text) for text in args.options),
+        policy=None if args.policy is None else str(args.policy),
+        chunk_flights=args.chunk_flights,
+    )
+    check_workers(args.workers)
+    check_ray_address(args.ray_address)
+    _check_writable_dir(out, "--out")
+    if args.json is not None:
+        _check_writable_dir(args.json.parent, "--json's folder")
+    summary = run_montecarlo_command(
+        campaign, out, args.json, args.workers, args.ray_address, args.resume, args.confidence, not args.no_progress
+    )
+    worst = summary["worst_flights"][0]
+    print(f"replay the worst flight: flexlaunch montecarlo --out {out} --replay {worst['flight']} --rerun flight.rrd")
+    return 0
+
+
+def _replay(out: Path, flight: int, rerun_path: Path | None) -> int:
+    import json
+
+    from baselines.montecarlo import Campaign, replay_flight
+
+    spec_path = out / "campaign.json"
+    if not spec_path.is_file():
+        raise ValueError(f"no campaign in {out} (no campaign.json): run flexlaunch montecarlo --out {out} first")
+    spec = json.loads(spec_path.read_text())
+    spec.pop("fingerprint", None)
+    campaign = Campaign(**spec)
+    outcome = replay_flight(campaign, flight, rerun_path)
+    print(
+        f"flight {flight} ({campaign.controller}): {outcome['termination']} at t = {outcome['time_s']:.2f} s,"
+        f" theta = {outcome['theta_deg']:.2f} deg"
+        + (f"; recorded to {rerun_path} (open with: rerun {rerun_path})" if rerun_path else "")
+    )
+    return 0
+
+
+def _check_writable_dir(path: Path, what: str) -> None:
+    """A folder that exists and can be written, or can be made: else a clear error before any work."""
+    import os
+
+    existing = path
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise ValueError(f"{what} {path}: {existing} is a file, not a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ValueError(f"{what} {path}: {existing} is not writable")
 
 
 def _speed(args: argparse.Namespace) -> int:
@@ -145,6 +249,8 @@ def main(argv: list[str] | None = None) -> int:
             return _train(args)
         if args.command == "view":
             return _view(args)
+        if args.command == "montecarlo":
+            return _montecarlo(args)
     except ValueError as error:
         print(f"flexlaunch: error: {error}", file=sys.stderr)
         return 2

@@ -1,11 +1,11 @@
 # SAC for FlexLaunch-v2 (rl-baselines3-zoo style). Off-policy: fewer envs, more gradient steps.
 FlexLaunch-v2:
   algo: sac
-  n_timesteps: 1000000
+  n_timesteps: 2000000  # 24 envs, one gradient step per vector step: about 83k updates; 1M took 501 s here
   envs_per_scenario: 1
   frame_stack: 16
   dispersion: 1.0
-  env_kwargs: {}
+  env_kwargs: {episode_length_s: 60.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
   policy: MlpPolicy
   policy_kwargs:
     net_arch: [128, 128]
@@ -18,6 +18,6 @@ FlexLaunch-v2:
     gradient_steps: 1
     gamma: 0.99
     tau: 0.005
-  eval_freq_steps: 100000
+  eval_freq_steps: 250000
   eval_episodes_per_scenario: 1
-  checkpoint_freq_steps: 250000
+  checkpoint_freq_steps: 500000
