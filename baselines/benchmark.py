@@ -383,10 +383,16 @@ def run_benchmark(
     seed: int = 1000,
     progress: bool = True,
     horizon_s: float = HORIZON_S,
+    workers: int | None = 1,
+    ray_address: str | None = None,
 ) -> dict[str, Any]:
     """Every controller on every scenario of each split; returns per-scenario summaries, per
-    controller and split aggregates, and traces for the plots."""
+    controller and split aggregates, and traces for the plots. Each (scenario, controller) is
+    one task (``campaign.run_tasks``): in this process with ``workers=1`` and no address, else
+    on Ray; the results are the same either way (a task depends on its payload alone)."""
     from tqdm import tqdm
+
+    from baselines.campaign import run_tasks
 
     results: dict[str, Any] = {
         "n_episodes": n_episodes,
@@ -400,17 +406,27 @@ def run_benchmark(
     start = time.perf_counter()
     scenarios = {name: options for split in splits.values() for name, options in split.items()}
     traced = set(figure_cases().values())  # the responses plot's cases: the only traces kept
-    bar = tqdm(total=len(scenarios) * len(controllers), desc="benchmark", unit="case", disable=not progress)
-    for name, options in scenarios.items():
-        results["scenarios"][name] = {}
-        for controller in controllers:
-            bar.set_postfix_str(f"{name} | {controller.name}"[:60])
-            batch = run_episodes(controller, options, n_episodes, scenario_seed(seed, name), horizon_s)
-            results["scenarios"][name][controller.name] = summarise(batch)
-            if name in traced:
-                results["traces"].setdefault(name, {})[controller.name] = _decimated(batch.trace)
-            bar.update()
-    bar.close()
+    cases = [(name, controller) for name in scenarios for controller in controllers]
+    payloads = [
+        (controller, scenarios[name], n_episodes, scenario_seed(seed, name), horizon_s, name in traced)
+        for name, controller in cases
+    ]
+    done: dict[int, tuple[dict[str, Any], dict[str, list[float]] | None]] = {}
+    bar = tqdm(total=len(cases), desc="benchmark", unit="case", disable=not progress)
+
+    def finished(index: int, result: tuple[dict[str, Any], dict[str, list[float]] | None]) -> None:
+        done[index] = result
+        bar.set_postfix_str(f"{cases[index][0]} | {cases[index][1].name}"[:60])
+
+    try:
+        run_tasks(benchmark_case, payloads, finished, workers=workers, ray_address=ray_address, progress=bar.update)
+    finally:
+        bar.close()
+    for index, (name, controller) in enumerate(cases):  # in case order, whatever order they finished in
+        summary, trace = done[index]
+        results["scenarios"].setdefault(name, {})[controller.name] = summary
+        if trace is not None:
+            results["traces"].setdefault(name, {})[controller.name] = trace
     for controller in controllers:
         results["controllers"][controller.name] = {
             "observes": observes(controller),
@@ -422,6 +438,16 @@ def run_benchmark(
         }
     results["wall_time_s"] = time.perf_counter() - start
     return results
+
+
+def benchmark_case(
+    payload: tuple[Controller, dict[str, Any], int, int, float, bool],
+) -> tuple[dict[str, Any], dict[str, list[float]] | None]:
+    """One controller on one scenario (a benchmark task): its summary, and its decimated trace
+    where the case is a figure case."""
+    controller, options, n_episodes, seed, horizon_s, keep_trace = payload
+    batch = run_episodes(controller, options, n_episodes, seed, horizon_s, keep_trace=keep_trace)
+    return summarise(batch), (_decimated(batch.trace) if keep_trace else None)
 
 
 RATIONALE = """\

@@ -89,7 +89,10 @@ def run_tasks(
             if progress is not None:
                 progress(1)
         return
-    import ray
+    try:
+        import ray
+    except ModuleNotFoundError:
+        raise ValueError("Ray is not installed: pip install -e '.[dist]', or run in this process with --workers 1") from None
 
     check_ray_address(ray_address)
     started_here = not ray.is_initialized()

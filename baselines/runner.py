@@ -78,7 +78,17 @@ def run_benchmark_command(
     rerun_path: Path | None = None,
     split_name: str = "all",
     rl_runs: list[Path] | None = None,
+    workers: int | None = None,
+    ray_address: str | None = None,
 ) -> int:
+    """``workers``/``ray_address``: the cases as tasks on Ray (``campaign.run_tasks``); without
+    either, in this process."""
+    from baselines.campaign import check_ray_address, check_workers
+
+    check_workers(workers)
+    check_ray_address(ray_address)
+    if workers is None and ray_address is None:
+        workers = 1
     names = SPLITS if split_name == "all" else (split_name,)
     splits = {name: split(name) for name in names}  # raises on an unknown split, before any work
     if quick:  # the paper's figure cases of the test split
@@ -93,7 +103,7 @@ def run_benchmark_command(
         f" of {HORIZON_S:g} s -> {out_dir}",
         flush=True,
     )
-    results = run_benchmark(chosen, splits, n_episodes)
+    results = run_benchmark(chosen, splits, n_episodes, workers=workers, ray_address=ray_address)
     if rl_runs:
         results["algorithms"] = algorithm_summaries(results, chosen)
     paths = write_outputs(results, out_dir, json_path)

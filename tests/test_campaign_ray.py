@@ -102,3 +102,44 @@ def test_an_unreachable_cluster_fails_before_any_work(tmp_path):
     with pytest.raises(ValueError, match="no Ray cluster reachable"):
         run_campaign(Campaign("pd", samples=4), tmp_path / "campaign", ray_address="127.0.0.1:1", progress=False)
     assert not (tmp_path / "campaign").exists()
+
+
+def test_the_benchmark_on_ray_equals_the_in_process_run(local_ray):
+    """Protects `flexlaunch benchmark --ray-address/--workers`: the (scenario, controller) tasks
+    on Ray give the in-process summaries and traces exactly."""
+    from baselines.benchmark import run_benchmark
+    from baselines.lqg import LQGController
+    from baselines.pd import PDController
+    from flexlaunch_env.sim.scenarios import split
+
+    test = split("test")
+    splits = {"test": {name: test[name] for name in list(test)[:3]}}
+    kwargs = {"n_episodes": 2, "progress": False, "horizon_s": 2.0}
+    here = run_benchmark([PDController(), LQGController()], splits, workers=1, **kwargs)
+    there = run_benchmark([PDController(), LQGController()], splits, workers=2, **kwargs)
+    assert here["scenarios"] == there["scenarios"] and here["traces"] == there["traces"]
+    assert here["controllers"] == there["controllers"]
+
+
+def test_training_seeds_run_as_ray_tasks_on_one_thread(local_ray, tmp_path):
+    """Protects `flexlaunch train --seeds`: each seed is one Ray task writing its own run folder,
+    on one torch thread, and equals the in-process run of that seed on one thread."""
+    import torch
+    from stable_baselines3 import PPO
+    from test_training import tiny_config  # tests/ is on the path (rootdir conftest)
+
+    from training.train import train, train_seeds
+
+    config = tiny_config(tmp_path, "ppo")
+    runs = train_seeds("ppo", config, [1, 2], tmp_path / "runs", timesteps=400, workers=2)
+    assert [run["seed"] for run in runs] == [1, 2] and all(run["cpu_threads"] == 1 for run in runs)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        here = train("ppo", config, 2, tmp_path / "here", timesteps=400, progress=False)
+    finally:
+        torch.set_num_threads(threads)
+    assert here["timesteps"] == runs[1]["timesteps"]
+    a = PPO.load(tmp_path / "runs" / "ppo_seed2" / "final_model.zip").policy.state_dict()
+    b = PPO.load(tmp_path / "here" / "final_model.zip").policy.state_dict()
+    assert all(torch.equal(a[key], b[key]) for key in a)

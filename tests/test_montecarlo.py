@@ -136,6 +136,8 @@ def test_resume_keeps_finished_chunks_and_refuses_another_campaign(tmp_path, mon
         (["--controller", "pd", "--samples", "10", "--ray-address", "127.0.0.1:1"], "no Ray cluster reachable"),
         (["--controller", "pd", "--samples", "10", "--policy", "x.zip"], "--policy is for --controller rl"),
         (["--samples", "10"], "controller None"),
+        (["--controller", "pd", "pd", "--samples", "10"], "names one twice"),
+        (["--controller", "pd", "--samples", "10", "--confidence", "1.5"], r"--confidence must lie in \(0, 1\)"),
     ],
 )
 def test_bad_arguments_fail_before_any_work(tmp_path, capsys, arguments, message):
@@ -214,3 +216,23 @@ def test_lqg_is_designed_on_the_nominal_member():
     assert nominal is not None and in_chunk is not None
     assert np.array_equal(nominal.phi, in_chunk.phi)
     assert math.isfinite(float(np.abs(in_chunk.phi).max()))
+
+
+def test_the_command_writes_the_report_and_replays_a_flight(tmp_path, capsys):
+    """Protects the command a user runs: one campaign per controller, the report files at the
+    top of --out (markdown table, JSON, one histogram PNG each), and a flight replayed from the
+    campaign folder into a rerun recording."""
+    out = tmp_path / "mc"
+    arguments = ["montecarlo", "--controller", "pd", "lqg", "--samples", "6", "--horizon-s", "2", "--workers", "1"]
+    assert main([*arguments, "--out", str(out), "--no-progress"]) == 0
+    summaries = json.loads((out / "montecarlo.json").read_text())
+    assert set(summaries) == {"pd", "lqg"} and summaries["pd"]["flights"] == 6
+    report = (out / "montecarlo.md").read_text()
+    assert "| pd | 6/6 |" in report and "| lqg | 6/6 |" in report and "youngs_modulus" in report
+    assert (out / "histograms_pd.png").stat().st_size > 10_000 and (out / "lqg" / "campaign.json").is_file()
+    capsys.readouterr()
+    recording = tmp_path / "flight.rrd"
+    assert main(["montecarlo", "--controller", "lqg", "--out", str(out), "--replay", "3", "--rerun", str(recording)]) == 0
+    assert "flight 3 (lqg): completed at t = 2.00 s" in capsys.readouterr().out
+    assert recording.stat().st_size > 10_000
+    assert main(["montecarlo", "--controller", "pd", "lqg", "--out", str(out), "--replay", "3"]) == 2

@@ -223,6 +223,57 @@ def train(
     return metadata
 
 
+def parse_seeds(text: str) -> list[int]:
+    """'0-4' -> [0, 1, 2, 3, 4]; '0,2,7' -> [0, 2, 7]; ranges and lists combine ('0-2,9')."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        low, separator, high = part.strip().partition("-")
+        if not low.isdigit() or (separator and not high.isdigit()):
+            raise ValueError(f"--seeds {text!r}: expected non-negative seeds such as 0-4 or 0,2,7")
+        first, last = int(low), int(high) if separator else int(low)
+        if last < first:
+            raise ValueError(f"--seeds {text!r}: the range {part} runs backwards")
+        seeds += range(first, last + 1)
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"--seeds {text!r} names a seed twice")
+    return seeds
+
+
+def train_seed(payload: tuple[str, Path, int, Path, int | None, bool]) -> dict[str, Any]:
+    """One run of ``train_seeds`` (a campaign task): its metadata."""
+    algo, config_path, seed, out_dir, timesteps, resume = payload
+    return train(algo, config_path, seed, out_dir, timesteps, progress=False, resume=resume)
+
+
+def train_seeds(
+    algo: str,
+    config_path: Path,
+    seeds: list[int],
+    out_parent: Path,
+    timesteps: int | None = None,
+    resume: bool = False,
+    workers: int | None = None,
+    ray_address: str | None = None,
+) -> list[dict[str, Any]]:
+    """Train one run per seed into ``out_parent/ALGO_seedN``, each a task of ``campaign.run_tasks``
+    (Ray, one CPU and one torch thread each; ``workers=1``: one after another in this process).
+    On a cluster, ``out_parent`` must be a folder every node sees. Returns the runs' metadata in
+    seed order."""
+    from tqdm import tqdm
+
+    from baselines.campaign import check_ray_address, check_workers, run_tasks
+
+    load_config(config_path, algo)  # a bad config fails here, before any task starts
+    check_workers(workers)
+    check_ray_address(ray_address)
+    config_path, out_parent = config_path.resolve(), out_parent.resolve()  # a worker's folder may differ
+    payloads = [(algo, config_path, seed, out_parent / f"{algo}_seed{seed}", timesteps, resume) for seed in seeds]
+    done: dict[int, dict[str, Any]] = {}
+    with tqdm(total=len(seeds), desc=f"{algo} seeds", unit="run") as bar:
+        run_tasks(train_seed, payloads, done.__setitem__, workers, ray_address, progress=bar.update)
+    return [done[index] for index in range(len(seeds))]
+
+
 def _continue_validation_log(validation: Any, log: Path) -> None:
     """Give a resumed run's EvalCallback every evaluation made so far, those after the checkpoint
     included (best_model.zip may come from one of them), so its log and its best model carry

@@ -53,6 +53,8 @@ def _parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--no-rl", action="store_true", help="leave the RL policy out")
     bench.add_argument("--rerun", type=Path, default=None, help="also record the paper's figure cases to this .rrd file")
+    bench.add_argument("--ray-address", default=None, help="spread the cases over a Ray cluster (HOST:PORT or auto)")
+    bench.add_argument("--workers", type=int, default=None, help="parallel tasks: more than 1 starts a local Ray (default 1)")
 
     view = commands.add_parser("view", help="record controllers on one scenario to rerun (.rrd file or a viewer)")
     view.add_argument("--preset", default="fig15", help="scenario preset (default fig15: gyro + sloshing, moderate)")
@@ -65,7 +67,12 @@ def _parser() -> argparse.ArgumentParser:
     mc = commands.add_parser(
         "montecarlo", help="one controller on N dispersed flights (Ray or in-process): success bound, load percentiles"
     )
-    mc.add_argument("--controller", choices=["pd", "filtered_pd", "lqg", "rl"], help="required, except with --replay")
+    mc.add_argument(
+        "--controller",
+        nargs="+",
+        choices=["pd", "filtered_pd", "lqg", "rl"],
+        help="one campaign each (required; one with --replay)",
+    )
     mc.add_argument(
         "--samples", type=int, help="flights, each a dispersed model and its own seed (required, except with --replay)"
     )
@@ -78,8 +85,12 @@ def _parser() -> argparse.ArgumentParser:
     mc.add_argument("--chunk-flights", type=int, default=1024, help="flights per task, one vector-env batch (default 1024)")
     mc.add_argument("--confidence", type=float, default=0.9, help="confidence of the success lower bound (default 0.9)")
     mc.add_argument("--policy", type=Path, default=None, help="SB3 policy zip for --controller rl (default: the shipped one)")
-    mc.add_argument("--out", type=Path, default=None, help="output directory (default: results/montecarlo/CONTROLLER)")
-    mc.add_argument("--json", type=Path, default=None, help="summary JSON (default: OUT/montecarlo.json)")
+    mc.add_argument(
+        "--out", type=Path, default=None, help="output directory (default: results/montecarlo; OUT/CONTROLLER per campaign)"
+    )
+    mc.add_argument(
+        "--json", type=Path, default=None, help="summaries JSON, controller -> summary (default: OUT/montecarlo.json)"
+    )
     mc.add_argument("--ray-address", default=None, help="a Ray cluster (HOST:PORT or auto); default: a local Ray")
     mc.add_argument("--workers", type=int, default=None, help="parallel tasks (default: the CPUs; 1: in-process, no Ray)")
     mc.add_argument("--resume", action="store_true", help="continue the campaign in --out, keeping its finished chunks")
@@ -91,6 +102,11 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--algo", choices=["ppo", "sac"], required=True)
     train.add_argument("--config", type=Path, required=True, help="YAML config (training/configs/*.yaml)")
     train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--seeds", default=None, help="several runs, e.g. 0-4 or 0,2,7: one Ray task each, into OUT/ALGO_seedN")
+    train.add_argument(
+        "--ray-address", default=None, help="with --seeds: a Ray cluster (HOST:PORT or auto); default: a local Ray"
+    )
+    train.add_argument("--workers", type=int, default=None, help="with --seeds: runs at once (default: the CPUs; 1: in-process)")
     train.add_argument("--timesteps", type=int, default=None, help="override the config's n_timesteps")
     train.add_argument("--out", type=Path, default=None, help="output directory (default: results/train/ALGO_seedN)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -102,7 +118,17 @@ def _benchmark(args: argparse.Namespace) -> int:
     from baselines.runner import run_benchmark_command
 
     return run_benchmark_command(
-        args.out, args.json, args.episodes, args.quick, args.policy, not args.no_rl, args.rerun, args.split, args.rl_runs
+        args.out,
+        args.json,
+        args.episodes,
+        args.quick,
+        args.policy,
+        not args.no_rl,
+        args.rerun,
+        args.split,
+        args.rl_runs,
+        args.workers,
+        args.ray_address,
     )
 
 
@@ -120,8 +146,18 @@ def _view(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from training.train import train
+    from training.train import parse_seeds, train, train_seeds
 
+    if args.seeds is not None:
+        seeds = parse_seeds(args.seeds)
+        out = args.out if args.out is not None else Path("results/train")
+        print(f"training {args.algo.upper()} seeds {seeds} from {args.config} -> {out}/{args.algo}_seedN", flush=True)
+        runs = train_seeds(args.algo, args.config, seeds, out, args.timesteps, args.resume, args.workers, args.ray_address)
+        for metadata in runs:
+            print(f"seed {metadata['seed']}: done in {metadata['wall_time_s']:.0f} s")
+        return 0
+    if args.ray_address is not None or args.workers is not None:
+        raise ValueError("--ray-address and --workers spread several runs: give --seeds")
     out = args.out if args.out is not None else Path("results/train") / f"{args.algo}_seed{args.seed}"
     print(f"training {args.algo.upper()} from {args.config} with seed {args.seed} -> {out}", flush=True)
     metadata = train(args.algo, args.config, args.seed, out, args.timesteps, progress=not args.no_progress, resume=args.resume)
@@ -145,33 +181,48 @@ def _montecarlo(args: argparse.Namespace) -> int:
     from baselines.campaign import check_ray_address, check_workers
     from baselines.montecarlo import Campaign, run_montecarlo_command
 
-    out = args.out if args.out is not None else Path("results/montecarlo") / str(args.controller)
+    out = args.out if args.out is not None else Path("results/montecarlo")
+    controllers = args.controller or [None]
     if args.replay is not None:
-        return _replay(out, args.replay, args.rerun)
+        if len(controllers) != 1 or controllers[0] is None:
+            raise ValueError("--replay flies one flight of one campaign: give one --controller")
+        return _replay(out / controllers[0], args.replay, args.rerun)
     if args.rerun is not None:
         raise ValueError("--rerun records a replayed flight: give --replay FLIGHT")
-    campaign = Campaign(
-        controller=args.controller,
-        samples=args.samples,
-        preset=args.preset,
-        seed=args.seed,
-        dispersion=args.dispersion,
-        models=args.models,
-        horizon_s=args.horizon_s,
-        options=dict(_option(text) for text in args.options),
-        policy=None if args.policy is None else str(args.policy),
-        chunk_flights=args.chunk_flights,
-    )
+    if len(set(controllers)) != len(controllers):
+        raise ValueError(f"--controller names one twice: {controllers}")
+    campaigns = [
+        Campaign(
+            controller=controller,
+            samples=args.samples,
+            preset=args.preset,
+            seed=args.seed,
+            dispersion=args.dispersion,
+            models=args.models,
+            horizon_s=args.horizon_s,
+            options=dict(_option(text) for text in args.options),
+            policy=None if args.policy is None else str(args.policy),
+            chunk_flights=args.chunk_flights,
+        )
+        for controller in controllers
+    ]
     check_workers(args.workers)
     check_ray_address(args.ray_address)
     _check_writable_dir(out, "--out")
     if args.json is not None:
         _check_writable_dir(args.json.parent, "--json's folder")
-    summary = run_montecarlo_command(
-        campaign, out, args.json, args.workers, args.ray_address, args.resume, args.confidence, not args.no_progress
+    if not 0.0 < args.confidence < 1.0:
+        raise ValueError(f"--confidence must lie in (0, 1), got {args.confidence!r}")
+    command = " ".join(["flexlaunch", *sys.argv[1:]]) if sys.argv[1:2] == ["montecarlo"] else "flexlaunch montecarlo"
+    summaries = run_montecarlo_command(
+        campaigns, out, args.json, args.workers, args.ray_address, args.resume, args.confidence, not args.no_progress, command
     )
-    worst = summary["worst_flights"][0]
-    print(f"replay the worst flight: flexlaunch montecarlo --out {out} --replay {worst['flight']} --rerun flight.rrd")
+    for name, summary in summaries.items():
+        worst = summary["worst_flights"][0]["flight"]
+        print(
+            f"replay {name}'s worst flight:"
+            f" flexlaunch montecarlo --controller {name} --out {out} --replay {worst} --rerun flight.rrd"
+        )
     return 0
 
 
@@ -182,15 +233,15 @@ def _replay(out: Path, flight: int, rerun_path: Path | None) -> int:
 
     spec_path = out / "campaign.json"
     if not spec_path.is_file():
-        raise ValueError(f"no campaign in {out} (no campaign.json): run flexlaunch montecarlo --out {out} first")
+        raise ValueError(f"no campaign in {out} (no campaign.json): run flexlaunch montecarlo first")
     spec = json.loads(spec_path.read_text())
     spec.pop("fingerprint", None)
     campaign = Campaign(**spec)
     outcome = replay_flight(campaign, flight, rerun_path)
+    recorded = f"; recorded to {rerun_path} (open with: rerun {rerun_path})" if rerun_path else ""
     print(
         f"flight {flight} ({campaign.controller}): {outcome['termination']} at t = {outcome['time_s']:.2f} s,"
-        f" theta = {outcome['theta_deg']:.2f} deg"
-        + (f"; recorded to {rerun_path} (open with: rerun {rerun_path})" if rerun_path else "")
+        f" theta = {outcome['theta_deg']:.2f} deg{recorded}"
     )
     return 0
 
