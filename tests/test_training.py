@@ -137,3 +137,29 @@ def test_an_interrupted_run_resumes_from_its_checkpoint(tmp_path, algo):
     assert timesteps.min() <= metadata["resumed_from_steps"] < timesteps.max()
     if algo == "sac":
         assert list((out / "checkpoints").glob("rl_model_replay_buffer_*_steps.pkl"))
+
+
+@pytest.mark.parametrize("value", ["0", "-5"])
+def test_a_non_positive_budget_is_refused(tmp_path, capsys, value):
+    """Protects `flexlaunch train --timesteps`: 0 or a negative budget is an error (exit 2), not a
+    silent run of nothing."""
+    assert main(["train", "--algo", "ppo", "--timesteps", value, "--out", str(tmp_path / "run"), "--no-progress"]) == 2
+    assert f"--timesteps must be a positive integer, got {value}" in capsys.readouterr().err
+
+
+def test_the_shipped_config_is_the_default_from_any_folder(tmp_path, monkeypatch, capsys):
+    """Protects `flexlaunch train` without --config, run outside the repository: the shipped
+    config of the algorithm is used, PPO's budget is rounded up to whole rollouts and said so,
+    and the closing line names only the files the run wrote."""
+    from training.train import shipped_config
+
+    monkeypatch.chdir(tmp_path)
+    assert shipped_config("sac").is_file() and shipped_config("ppo").parent.name == "configs"
+    config = tiny_config(tmp_path, "ppo")  # the shipped one at a test-sized rollout
+    monkeypatch.setattr("training.train.shipped_config", lambda algo: config)
+    assert main(["train", "--algo", "ppo", "--timesteps", "100", "--out", "run", "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "n_steps x envs = 384 steps: 100 steps become 384" in out
+    metadata = json.loads((tmp_path / "run" / "metadata.json").read_text())
+    assert metadata["timesteps"] == 384  # 16 steps x 24 envs
+    assert "final_model.zip" in out and "best_model.zip" not in out

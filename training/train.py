@@ -48,6 +48,16 @@ CONFIG_KEYS = {
 }
 
 
+SHIPPED_CONFIGS = Path(__file__).resolve().parent / "configs"  # installed with the package
+
+
+def shipped_config(algo: str) -> Path:
+    """The config that ships for ``algo`` (``training/configs/ALGO.yaml``), wherever the command runs."""
+    if algo not in ALGORITHMS:
+        raise ValueError(f"algo = {algo!r}; choose one of {ALGORITHMS}")
+    return SHIPPED_CONFIGS / f"{algo}.yaml"
+
+
 def load_config(path: Path, algo: str) -> dict[str, Any]:
     import yaml
 
@@ -143,10 +153,21 @@ def train(
     from flexlaunch_env.sim.scenarios import training_mixture
 
     config = load_config(config_path, algo)
+    if timesteps is not None and (isinstance(timesteps, bool) or not isinstance(timesteps, int) or timesteps < 1):
+        raise ValueError(f"--timesteps must be a positive integer, got {timesteps!r}")
     total = int(timesteps if timesteps is not None else config["n_timesteps"])
+    n_envs = config["envs_per_scenario"] * len(training_mixture(0.0))
+    if algo == "ppo":  # PPO learns in whole rollouts: the total is rounded up to one, and said so
+        rollout = config["hyperparams"]["n_steps"] * n_envs
+        rounded = -(-total // rollout) * rollout
+        if rounded != total:
+            print(f"PPO learns in rollouts of n_steps x envs = {rollout} steps: {total} steps become {rounded}", flush=True)
+        total = rounded
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(seed)
     scenarios = training_mixture(config["dispersion"], **config["env_kwargs"])
+    if progress:
+        print(f"building the {len(scenarios)} training cases' model pools ({n_envs} envs)", flush=True)
     env = build_env(scenarios, config["envs_per_scenario"], config["frame_stack"], seed)
     evaluation = scenarios  # validation: the train split again, on seeds of its own (never the test split)
     eval_env = build_env(evaluation, config["eval_episodes_per_scenario"], config["frame_stack"], seed + 100_000)
@@ -175,7 +196,7 @@ def train(
             **config["hyperparams"],
         )
     model.set_logger(configure(str(out_dir), ["csv"]))
-    n_envs = env.num_envs
+    assert env.num_envs == n_envs
     validation = EvalCallback(
         eval_env,
         eval_freq=max(config["eval_freq_steps"] // n_envs, 1),

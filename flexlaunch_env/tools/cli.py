@@ -100,7 +100,7 @@ def _parser() -> argparse.ArgumentParser:
 
     train = commands.add_parser("train", help="train an SB3 policy on the randomised scenario mixture")
     train.add_argument("--algo", choices=["ppo", "sac"], required=True)
-    train.add_argument("--config", type=Path, required=True, help="YAML config (training/configs/*.yaml)")
+    train.add_argument("--config", type=Path, default=None, help="YAML config (default: the shipped training/configs/ALGO.yaml)")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--seeds", default=None, help="several runs, e.g. 0-4 or 0,2,7: one Ray task each, into OUT/ALGO_seedN")
     train.add_argument(
@@ -146,7 +146,10 @@ def _view(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from training.train import parse_seeds, train, train_seeds
+    from training.train import parse_seeds, shipped_config, train, train_seeds
+
+    if args.config is None:
+        args.config = shipped_config(args.algo)
 
     if args.seeds is not None:
         seeds = parse_seeds(args.seeds)
@@ -161,7 +164,8 @@ def _train(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else Path("results/train") / f"{args.algo}_seed{args.seed}"
     print(f"training {args.algo.upper()} from {args.config} with seed {args.seed} -> {out}", flush=True)
     metadata = train(args.algo, args.config, args.seed, out, args.timesteps, progress=not args.no_progress, resume=args.resume)
-    print(f"done in {metadata['wall_time_s']:.0f} s: {out / 'best_model.zip'}, {out / 'learning_curve.png'}")
+    written = [out / name for name in ("final_model.zip", "best_model.zip", "learning_curve.png") if (out / name).is_file()]
+    print(f"done in {metadata['wall_time_s']:.0f} s: " + ", ".join(str(path) for path in written))
     return 0
 
 
