@@ -190,7 +190,7 @@ def _child_seed(generator: np.random.Generator) -> int:
 
 def validate_single_action(action: Any) -> np.ndarray:
     """``validate_actions(action, 1)``, with a fast path for the usual (1,) float array."""
-    if type(action) is np.ndarray and action.shape == (1,):
+    if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f":
         value = float(action[0])
         if math.isfinite(value):
             return np.array([value])
@@ -198,8 +198,14 @@ def validate_single_action(action: Any) -> np.ndarray:
 
 
 def validate_actions(action: Any, n_envs: int) -> np.ndarray:
-    """Actions as a float array (n_envs,); NaN, inf or a wrong shape raise ValueError."""
-    array = np.asarray(action, dtype=np.float64)
+    """Actions as a float array (n_envs,); None, a complex, string or object action, NaN, inf
+    or a wrong shape raise ValueError."""
+    if action is None:
+        raise ValueError("action is None; expected a float array in [-1, 1] (the normalised swivel command)")
+    raw = np.asarray(action)
+    if raw.dtype.kind not in "biuf":
+        raise ValueError(f"action of dtype {raw.dtype} ({type(action).__name__}); expected real numbers in [-1, 1]")
+    array = raw.astype(np.float64, copy=False)
     expected = (1,) if n_envs == 1 else (n_envs, 1)
     if array.shape != expected and not (n_envs == 1 and array.shape in {(), (1, 1)}) and array.shape != (n_envs,):
         raise ValueError(f"action has shape {array.shape}; expected {expected}")

@@ -126,3 +126,48 @@ def test_the_angle_and_the_rate_channel_have_their_own_errors(backend):
 def test_the_shared_sensor_options_are_retired_with_their_replacements(retired):
     with pytest.raises(ValueError, match=rf"option '{retired}' is retired; use sensor_angle_.* and sensor_rate_.*FlexLaunch-v2"):
         make_config(**{retired: 1e-3})
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"pitch_command_deg": 200.0}, r"pitch_command_deg = 200 deg lies at or beyond divergence_deg = 30 deg"),
+        ({"pitch_command_deg": 40.0}, r"keep commands in \(-30, 30\) deg"),
+        ({"pitch_command_deg": -30.0}, "pitch_command_deg = -30 deg"),
+        ({"command": "random_step", "random_step_max_deg": 35.0}, "random_step_max_deg = 35 deg"),
+        ({"command": "schedule", "command_schedule": ((0.0, 2.0), (1.0, 31.0))}, "command_schedule = 31 deg"),
+        ({"command": "step", "command_schedule": ((0.0, 2.0),)}, "command_schedule is read only with command = 'schedule'"),
+        ({"divergence_deg": 120.0}, r"divergence_deg = 120 must lie in \(0, 90\]"),
+        ({"turbulence": 1e6}, r"sigma_w in \[0, 30\] m/s"),
+    ],
+)
+def test_option_values_outside_their_range_are_refused(options, message):
+    """Protects against options the env used to accept silently (issue #16): a command beyond
+    the divergence bound ends every episode at its first step; a schedule with command='step'
+    was ignored; sigma_w = 1e6 m/s is no turbulence the linear model can mean."""
+    with pytest.raises(ValueError, match=message):
+        make_config(**options)
+
+
+def test_a_command_within_a_wider_divergence_bound_is_accepted():
+    assert make_config(pitch_command_deg=40.0, divergence_deg=60.0).task.pitch_command_deg == 40.0
+
+
+@pytest.mark.parametrize(
+    ("action", "message"),
+    [
+        (None, "action is None"),
+        (np.array([0.1 + 0.2j]), "action of dtype complex128"),
+        ("0.5", "action of dtype <U3"),
+        (np.array([object()]), "action of dtype object"),
+    ],
+)
+def test_actions_that_are_not_real_numbers_are_refused(action, message):
+    """Protects step's input check: None, complex, string and object actions name the problem
+    instead of failing as 'NaN or inf' or being cast silently."""
+    import gymnasium as gym
+
+    env = gym.make("FlexLaunch-v2")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=message):
+        env.unwrapped.step(action)

@@ -27,6 +27,7 @@ OBSERVATIONS = ("sensed", "full")
 COMMAND_KINDS = ("step", "random_step", "schedule")
 BACKENDS = ("compiled", "numpy")
 DEFAULT_DISPERSION_POOL = 16
+MAX_DIVERGENCE_DEG = 90.0
 
 
 @dataclass(frozen=True)
@@ -219,6 +220,26 @@ class TaskConfig:
                 raise ValueError(f"command_schedule entries must be finite (t_s, theta_deg) pairs, got {pair!r}")
         if self.command == "schedule" and not self.command_schedule:
             raise ValueError("command = 'schedule' needs command_schedule = ((t_s, theta_deg), ...)")
+        if self.command != "schedule" and self.command_schedule:
+            raise ValueError(f"command_schedule is read only with command = 'schedule', not {self.command!r}")
+        if self.divergence_deg > MAX_DIVERGENCE_DEG:
+            raise ValueError(
+                f"divergence_deg = {self.divergence_deg:g} must lie in (0, {MAX_DIVERGENCE_DEG:g}] deg (the observation"
+                " space holds pitch errors up to 180 deg; the model is linearised about level flight)"
+            )
+        limit = self.divergence_deg  # a command at or beyond it ends every episode at once (divergence)
+        commands = {
+            "pitch_command_deg": [self.pitch_command_deg] if self.command == "step" else [],
+            "random_step_max_deg": [self.random_step_max_deg] if self.command == "random_step" else [],
+            "command_schedule": [pair[1] for pair in self.command_schedule],
+        }
+        for name, values in commands.items():
+            for value in values:
+                if abs(value) >= limit:
+                    raise ValueError(
+                        f"{name} = {value:g} deg lies at or beyond divergence_deg = {limit:g} deg, where every episode"
+                        f" ends at once: keep commands in (-{limit:g}, {limit:g}) deg"
+                    )
         times = [pair[0] for pair in self.command_schedule]
         if times != sorted(times):
             raise ValueError(f"command_schedule times must increase, got {times}")

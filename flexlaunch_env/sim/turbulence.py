@@ -70,6 +70,9 @@ def _checked_real(name: str, value: object, *, positive: bool) -> float:
     return number
 
 
+MAX_SIGMA_W_M_S = 30.0  # 5x the paper's severe 6 m/s: beyond it the linearised gust model means nothing
+
+
 def sigma_w_for(turbulence: str | float) -> float:
     """sigma_w in m/s for a preset name of ``TURBULENCE_PRESETS`` or a non-negative number."""
     if isinstance(turbulence, str):
@@ -82,10 +85,10 @@ def sigma_w_for(turbulence: str | float) -> float:
         isinstance(turbulence, bool)
         or not isinstance(turbulence, numbers.Real)
         or not math.isfinite(float(turbulence))
-        or float(turbulence) < 0.0
+        or not 0.0 <= float(turbulence) <= MAX_SIGMA_W_M_S
     ):
         raise ValueError(
-            f"turbulence {turbulence!r} is neither a preset {list(TURBULENCE_PRESETS)} nor a finite non-negative sigma_w in m/s"
+            f"turbulence {turbulence!r} is neither a preset {list(TURBULENCE_PRESETS)} nor a sigma_w in [0, {MAX_SIGMA_W_M_S:g}] m/s"
         )
     return float(turbulence)
 
