@@ -88,7 +88,8 @@ def sigma_w_for(turbulence: str | float) -> float:
         or not 0.0 <= float(turbulence) <= MAX_SIGMA_W_M_S
     ):
         raise ValueError(
-            f"turbulence {turbulence!r} is neither a preset {list(TURBULENCE_PRESETS)} nor a sigma_w in [0, {MAX_SIGMA_W_M_S:g}] m/s"
+            f"turbulence {turbulence!r} is neither a preset {list(TURBULENCE_PRESETS)}"
+            f" nor a sigma_w in [0, {MAX_SIGMA_W_M_S:g}] m/s"
         )
     return float(turbulence)
 
