@@ -99,8 +99,10 @@ class FlexLaunchEnv(gym.Env[np.ndarray, np.ndarray]):
     sensor_rate_bias_rad_s (each channel its own error), max_deflection_deg, max_rate_deg_s,
     structural_damping_ratio, divergence_deg, reward (RewardWeights), vehicle_file,
     dispersion (0: nominal; 1: q-bar +/-20 %, T +/-10 %, C_Na +/-10 %, C_ma +/-20 %, E +/-20 %,
-    servo omega +/-10 %, zeta_s x 2^+/-1, uniform), dispersion_pool (16 models, member 0
-    nominal; each reset picks one), dispersion_seed, backend ("compiled": one numba call per
+    servo omega +/-10 %, zeta_s x 2^+/-1, uniform; at most 1.5), dispersion_pool (16 models,
+    member 0 nominal; each reset picks one), dispersion_seed, dispersion_seeds (the pool's
+    dispersed members one per seed instead: a Monte Carlo flight's model), dispersion_member
+    (None: each reset draws; an int or one per env: that member is flown), backend ("compiled": one numba call per
     step; "numpy": the reference implementation, slower, equal to round-off), threads ("auto":
     a batch of 256 envs or more times its own steps and runs the fastest thread count, so a
     core held by another process does not stall it; or a fixed count in [1, usable CPUs]; the

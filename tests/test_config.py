@@ -171,3 +171,34 @@ def test_actions_that_are_not_real_numbers_are_refused(action, message):
     env.reset(seed=0)
     with pytest.raises(ValueError, match=message):
         env.unwrapped.step(action)
+
+
+def test_every_draw_at_the_largest_dispersion_builds_a_model(vehicle):
+    """Protects the dispersion option's range (issue #16: dispersion=2 raised from the aerodynamic
+    fit): each factor enters monotonically, so the extreme draws are the corners of the ranges;
+    all 2^7 corners at MAX_DISPERSION build, and the option refuses more."""
+    import itertools
+
+    from flexlaunch_env.sim.config import MAX_DISPERSION
+    from flexlaunch_env.sim.plant import DISPERSION_RANGES, actuator_limits, build_member, dispersed_vehicle
+
+    class Corner:
+        """An rng whose uniform draws are the given ends of their ranges."""
+
+        def __init__(self, ends):
+            self.ends = list(ends)
+
+        def uniform(self, low, high):
+            return high if self.ends.pop(0) > 0 else low
+
+    config = make_config(dispersion=MAX_DISPERSION)
+    limits = actuator_limits(vehicle, config.plant)
+    model_config = config.plant.model_config(vehicle.gyro_x_m)
+    from flexlaunch_env.sim.threads import one_blas_thread
+
+    with one_blas_thread():
+        for ends in itertools.product((-1, 1), repeat=len(DISPERSION_RANGES)):
+            draw = dispersed_vehicle(vehicle, MAX_DISPERSION, Corner(ends))
+            build_member(draw, model_config, config.plant.dt_s, limits, config.plant.substeps)
+    with pytest.raises(ValueError, match=r"dispersion = 2 must lie in \[0, 1.5\]"):
+        make_config(dispersion=2.0)

@@ -28,6 +28,7 @@ COMMAND_KINDS = ("step", "random_step", "schedule")
 BACKENDS = ("compiled", "numpy")
 DEFAULT_DISPERSION_POOL = 16
 MAX_DIVERGENCE_DEG = 90.0
+MAX_DISPERSION = 1.5  # scale of plant.DISPERSION_RANGES at which every draw still builds a model
 
 
 @dataclass(frozen=True)
@@ -123,6 +124,11 @@ class PlantConfig:
             raise ValueError(f"dispersion_seed must be an integer, got {self.dispersion_seed!r}")
         for name in ("sensor_angle_noise_rad", "sensor_rate_noise_rad_s", "dispersion"):
             _require_non_negative(name, getattr(self, name))
+        if self.dispersion > MAX_DISPERSION:
+            raise ValueError(
+                f"dispersion = {self.dispersion:g} must lie in [0, {MAX_DISPERSION:g}]: beyond it some draws give a centre"
+                " of pressure no aerodynamic fit reaches (every corner of the ranges at the maximum builds; a test holds it)"
+            )
         for name in ("sensor_angle_bias_rad", "sensor_rate_bias_rad_s"):
             _require_finite(name, getattr(self, name))
         if self.x_gyro_m is not None:
