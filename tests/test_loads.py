@@ -62,3 +62,23 @@ def test_pool_columns_are_padded_with_repeats():
         deflection, moment = row[:n_deflection], row[n_deflection:]
         assert set(deflection.tolist()) == set(member.loads.deflection_peak_stations.tolist())
         assert set(moment.tolist()) == set(member.loads.moment_peak_stations.tolist())
+
+
+def test_many_modes_keep_every_station_instead_of_a_hull():
+    """Protects building models with many modes (issue #16: 12 bending modes took 186 s and
+    2.1 GB in Qhull, 16 never finished): above HULL_MAX_RANK modal dimensions every station is
+    kept, so the peak is the exact maximum without pruning, and the env builds in seconds."""
+    from flexlaunch_env.env import FlexLaunchVectorEnv
+    from flexlaunch_env.sim.loads import HULL_MAX_RANK, peak_stations
+
+    rng = np.random.default_rng(0)
+    columns = rng.normal(size=(HULL_MAX_RANK + 1, 40))
+    assert peak_stations(columns).tolist() == list(range(40))
+    env = FlexLaunchVectorEnv(num_envs=2, n_bending_modes=12, turbulence="severe")
+    env.reset(seed=1)
+    for _ in range(50):
+        _, _, _, _, info = env.step(np.full(2, 0.3))
+    loads = env.core.members[0].loads
+    every = np.abs(env.core.x[:, loads.eta_columns] @ loads.stacked)
+    n_nodes = loads.x_deflection_m.size
+    assert np.allclose(info["peak_deflection_m"], every[:, :n_nodes].max(axis=1), rtol=1e-12, atol=0.0)

@@ -117,6 +117,9 @@ class LoadModel:
 # relative to the largest column; stations nearer the boundary are kept.
 HULL_MARGIN = 1e-9
 RANK_TOLERANCE = 1e-13  # singular values below this (relative) are round-off of exact zeros
+# Above this many modal dimensions no pruning: at 14 (12 bending modes and 2 slosh) Qhull took
+# 186 s and 2.1 GB; up to 8 it takes milliseconds (measured), which covers every preset.
+HULL_MAX_RANK = 8
 
 
 def peak_stations(columns: FloatArray) -> np.ndarray:
@@ -134,6 +137,8 @@ def peak_stations(columns: FloatArray) -> np.ndarray:
     points = columns.T @ basis[:rank].T / scale  # (n_stations, rank), in the columns' span
     if rank == 1:  # all stations on one line: the largest |c_k| hold the peak
         return np.flatnonzero(np.abs(points[:, 0]) >= (1.0 - HULL_MARGIN) * np.abs(points[:, 0]).max())
+    if rank > HULL_MAX_RANK:  # Qhull's cost grows exponentially with the dimension: keep every station (exact, unpruned)
+        return np.arange(n_stations)
     try:
         hull = ConvexHull(np.vstack([points, -points]))
     except QhullError:  # degenerate in a way the rank test missed: keep every station
