@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from typing import Any
 
 import gymnasium as gym
@@ -12,7 +13,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from flexlaunch_env.model.layout import N_SIGNALS, SIGNAL_NAMES, Output
-from flexlaunch_env.sim.core import ControlSettings, LauncherCore, make_config
+from flexlaunch_env.sim.core import ControlSettings, EnvConfig, LauncherCore, make_config
 
 
 class FlexLaunchEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -238,31 +239,41 @@ class FlexLaunchVectorEnv(VectorEnv):
     def __init__(self, num_envs: int = 1, preset: str | None = None, render_mode: str | None = None, **options: Any) -> None:
         if render_mode is not None:
             raise ValueError(f"render_mode = {render_mode!r} is not supported by the vector env")
-        self.config = make_config(preset, **options)
+        if isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        num_envs = int(num_envs)  # numpy integers too
+        self.config: EnvConfig = make_config(preset, **options)
         self.num_envs = num_envs
-        self.core = LauncherCore(self.config, num_envs)
+        self.core: LauncherCore = LauncherCore(self.config, num_envs)
+        self._all_envs: np.ndarray = np.ones(num_envs, dtype=bool)  # the info masks of keys every env has (Gymnasium's "_key")
+        self._all_envs.flags.writeable = False
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         bound = self.core.observation_bounds()
         self.single_observation_space = spaces.Box(-bound, bound, dtype=np.float32)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.observation_names = self.core.observation_names()
-        self._autoreset = np.zeros(num_envs, dtype=bool)
-        self._env_generators = [np.random.default_rng() for _ in range(num_envs)]
+        self._autoreset: np.ndarray = np.zeros(num_envs, dtype=bool)
+        self._env_generators: list[np.random.Generator] = [np.random.default_rng() for _ in range(num_envs)]
 
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"reset options must be a dict or None, got {type(options).__name__} {options!r}")
         if options:
             raise ValueError(f"reset options are not supported, got {sorted(options)}")
         if seed is None:
             seeds: list[int | None] = [None] * self.num_envs
-        elif isinstance(seed, int):
-            seeds = [seed + i for i in range(self.num_envs)]
-        else:
+        elif isinstance(seed, numbers.Integral) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+            self._np_random, self._np_random_seed = gym.utils.seeding.np_random(int(seed))  # as VectorEnv.reset
+        elif isinstance(seed, list | tuple | np.ndarray):
             if len(seed) != self.num_envs:
                 raise ValueError(f"got {len(seed)} seeds for {self.num_envs} envs")
-            seeds = list(seed)
+            seeds = [None if value is None else _seed_value(value) for value in seed]
+        else:
+            raise ValueError(f"seed must be None, an integer or one integer (or None) per env, got {seed!r}")
         first = not hasattr(self, "_seeded")
         child: list[int | None] = []
         for row, value in enumerate(seeds):  # as N single envs: seeded or first resets re-seed
@@ -277,12 +288,20 @@ class FlexLaunchVectorEnv(VectorEnv):
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         result = self.core.step(validate_actions(actions, self.num_envs), self._autoreset)  # resets in the step
         observation, reward, terminated, truncated = result.observation, result.reward, result.terminated, result.truncated
-        info: dict[str, Any] = result.signal_dict()
+        signals = result.signal_dict()
+        info: dict[str, Any] = {**signals, **{f"_{key}": self._all_envs for key in signals}}  # Gymnasium's masks
         if terminated.any():  # the reset rows carry no flag, hence no label
             codes = terminated.view(np.int8) + result.broke_up.view(np.int8)  # 0, 1 diverged, 2 break-up
             info["termination"] = TERMINATION_LABELS.take(codes)
+            info["_termination"] = terminated.copy()
         self._autoreset = terminated | truncated
         return observation, reward, terminated, truncated, info
+
+
+def _seed_value(value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
+        raise ValueError(f"a seed must be a non-negative integer or None, got {value!r}")
+    return int(value)
 
 
 def bind_controller(controller: Any, env: Any) -> Any:

@@ -79,6 +79,9 @@ class FlexLaunchSB3VecEnv(VecEnv):
     def reset(self) -> np.ndarray:
         """As a Gymnasium env's reset: envs given a seed (``seed()``), and all on the first
         reset, re-seed their streams; the others continue them."""
+        options = [item for item in getattr(self, "_options", []) if item]
+        if options:  # set_options: refused by name, as the Gymnasium envs do, rather than ignored
+            raise ValueError(f"reset options are not supported, got {sorted(options[0])} (set_options)")
         first = not getattr(self, "_was_reset", False)
         child: list[int | None] = []
         for row, seed in enumerate(self._seeds):

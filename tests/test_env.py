@@ -336,3 +336,63 @@ def test_sensed_observation_entries_are_the_named_signals(backend):
     }
     for entry, value in expected.items():
         assert observation[entry] == pytest.approx(value, rel=1e-6, abs=1e-9), entry.name
+
+
+def test_the_vector_env_follows_gymnasiums_info_and_seed_conventions():
+    """Protects the conventions issue #16 found missing: every info key has its "_key" mask
+    (as SyncVectorEnv's), the termination label's mask marks the envs that ended, and
+    np_random_seed after reset(seed=42) is 42."""
+    from flexlaunch_env.env import FlexLaunchVectorEnv
+
+    env = FlexLaunchVectorEnv(num_envs=3, sensor="ideal", pitch_command_deg=2.0)
+    env.reset(seed=42)
+    assert env.np_random_seed == 42
+    _, _, _, _, info = env.step(np.zeros(3))
+    signal_keys = [key for key in info if not key.startswith("_")]
+    assert signal_keys and all(info[f"_{key}"].tolist() == [True] * 3 for key in signal_keys)
+    terminated = np.zeros(3, dtype=bool)
+    for _ in range(3000):  # with the engine held, the unstable airframe diverges
+        _, _, terminated, _, info = env.step(np.array([0.0, 0.0, 0.0]))
+        if terminated.any():
+            break
+    assert terminated.any() and info["_termination"].tolist() == terminated.tolist()
+
+
+@pytest.mark.parametrize(
+    ("call", "message"),
+    [
+        (lambda env: env.reset(options=5), "reset options must be a dict or None, got int 5"),
+        (lambda env: env.reset(options={"x": 1}), r"reset options are not supported, got \['x'\]"),
+        (lambda env: env.reset(seed="3"), "seed must be None, an integer or one integer"),
+        (lambda env: env.reset(seed=[1, -2]), "a seed must be a non-negative integer or None, got -2"),
+    ],
+)
+def test_bad_vector_resets_name_the_problem(call, message):
+    from flexlaunch_env.env import FlexLaunchVectorEnv
+
+    with pytest.raises(ValueError, match=message):
+        call(FlexLaunchVectorEnv(num_envs=2))
+
+
+def test_numpy_integers_are_integers():
+    """num_envs=np.int64(4) and reset(seed=np.int64(3)) work as their Python ints do."""
+    from flexlaunch_env.env import FlexLaunchVectorEnv
+
+    env = FlexLaunchVectorEnv(num_envs=np.int64(2))
+    first, _ = env.reset(seed=np.int64(3))
+    second, _ = FlexLaunchVectorEnv(num_envs=2).reset(seed=3)
+    assert env.num_envs == 2 and np.array_equal(first, second)
+    with pytest.raises(ValueError, match="num_envs must be a positive integer, got True"):
+        FlexLaunchVectorEnv(num_envs=True)
+
+
+def test_the_sb3_adapter_refuses_reset_options():
+    """SB3's set_options is passed to the next reset: ours refuses it by name instead of ignoring it."""
+    from flexlaunch_env.sb3 import FlexLaunchSB3VecEnv
+
+    venv = FlexLaunchSB3VecEnv(num_envs=2)
+    venv.set_options({"pitch_command_deg": 3.0})
+    with pytest.raises(ValueError, match=r"reset options are not supported, got \['pitch_command_deg'\]"):
+        venv.reset()
+    venv.set_options(None)
+    assert venv.reset().shape == (2, 4)
