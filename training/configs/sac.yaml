@@ -1,7 +1,7 @@
 # SAC for FlexLaunch-v2 (rl-baselines3-zoo style). Off-policy: fewer envs, more gradient steps.
 FlexLaunch-v2:
   algo: sac
-  n_timesteps: 2000000  # 24 envs, one gradient step per vector step: about 83k updates; 1M took 501 s here
+  n_timesteps: 1000000  # 24 envs, one gradient step per vector step: about 42k updates (501 s here; 2M ran past 20 min beside other work)
   envs_per_scenario: 1
   frame_stack: 16
   dispersion: 1.0
@@ -18,6 +18,6 @@ FlexLaunch-v2:
     gradient_steps: 1
     gamma: 0.99
     tau: 0.005
-  eval_freq_steps: 250000
+  eval_freq_steps: 200000
   eval_episodes_per_scenario: 1
   checkpoint_freq_steps: 500000
