@@ -147,3 +147,14 @@ def test_the_simulator_folder_imports_neither_gymnasium_nor_the_tools():
                 assert name.split(".")[0] not in {"gymnasium", "torch", "stable_baselines3"}, (path.name, name)
                 if name.startswith("flexlaunch_env"):
                     assert name.startswith(("flexlaunch_env.model", "flexlaunch_env.sim")), (path.name, name)
+
+
+def test_a_folder_or_a_binary_file_as_vehicle_file_is_named(tmp_path):
+    """Protects load_vehicle's messages (issue #16): a folder and a binary file say what they
+    are instead of an IsADirectoryError or a UnicodeDecodeError."""
+    with pytest.raises(ValueError, match="is a folder; give a vehicle TOML file"):
+        load_vehicle(tmp_path)
+    binary = tmp_path / "vehicle.toml"
+    binary.write_bytes(bytes(range(256)))
+    with pytest.raises(ValueError, match=r"is not a text \(UTF-8 TOML\) file"):
+        load_vehicle(binary)

@@ -182,9 +182,14 @@ def load_vehicle(path: str | Path | None = None) -> Vehicle:
         source = DEFAULT_VEHICLE_FILE
     else:
         file_path = Path(path)
+        if file_path.is_dir():
+            raise ValueError(f"vehicle file {str(file_path)!r} is a folder; give a vehicle TOML file")
         if not file_path.is_file():
             raise ValueError(f"vehicle file {str(file_path)!r} does not exist")
-        text = file_path.read_text()
+        try:
+            text = file_path.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            raise ValueError(f"vehicle file {str(file_path)!r} is not a text (UTF-8 TOML) file") from None
         source = str(file_path)
     try:
         data = tomllib.loads(text)

@@ -117,6 +117,11 @@ def _parser() -> argparse.ArgumentParser:
 def _benchmark(args: argparse.Namespace) -> int:
     from baselines.runner import run_benchmark_command
 
+    _check_writable_dir(args.out, "--out")
+    for path, what in ((args.json, "--json"), (args.rerun, "--rerun")):
+        if path is not None:
+            _check_output_file(path, what)
+
     return run_benchmark_command(
         args.out,
         args.json,
@@ -134,8 +139,12 @@ def _benchmark(args: argparse.Namespace) -> int:
 
 def _view(args: argparse.Namespace) -> int:
     from baselines.runner import controller_by_key
+    from flexlaunch_env.sim.config import make_config
     from flexlaunch_env.tools.view import record_controllers
 
+    make_config(args.preset)  # an unknown preset fails here, before a recording file is written
+    if not args.spawn:
+        _check_output_file(args.out, "--out")
     controllers = [controller_by_key(key, args.policy) for key in args.controllers]
     target = "a viewer" if args.spawn else str(args.out)
     print(f"recording {', '.join(c.name for c in controllers)} on preset {args.preset} -> {target}", flush=True)
@@ -214,7 +223,7 @@ def _montecarlo(args: argparse.Namespace) -> int:
     check_ray_address(args.ray_address)
     _check_writable_dir(out, "--out")
     if args.json is not None:
-        _check_writable_dir(args.json.parent, "--json's folder")
+        _check_output_file(args.json, "--json")
     if not 0.0 < args.confidence < 1.0:
         raise ValueError(f"--confidence must lie in (0, 1), got {args.confidence!r}")
     command = " ".join(["flexlaunch", *sys.argv[1:]]) if sys.argv[1:2] == ["montecarlo"] else "flexlaunch montecarlo"
@@ -241,6 +250,8 @@ def _replay(out: Path, flight: int, rerun_path: Path | None) -> int:
     spec = json.loads(spec_path.read_text())
     spec.pop("fingerprint", None)
     campaign = Campaign(**spec)
+    if rerun_path is not None:
+        _check_output_file(rerun_path, "--rerun")
     outcome = replay_flight(campaign, flight, rerun_path)
     recorded = f"; recorded to {rerun_path} (open with: rerun {rerun_path})" if rerun_path else ""
     print(
@@ -248,6 +259,13 @@ def _replay(out: Path, flight: int, rerun_path: Path | None) -> int:
         f" theta = {outcome['theta_deg']:.2f} deg{recorded}"
     )
     return 0
+
+
+def _check_output_file(path: Path, what: str) -> None:
+    """A file that can be written (its folder writable or makeable, the path no folder)."""
+    if path.is_dir():
+        raise ValueError(f"{what} {path} is a folder; give a file name")
+    _check_writable_dir(path.parent, f"{what}'s folder")
 
 
 def _check_writable_dir(path: Path, what: str) -> None:
@@ -265,6 +283,9 @@ def _check_writable_dir(path: Path, what: str) -> None:
 
 def _speed(args: argparse.Namespace) -> int:
     from flexlaunch_env.tools.speed import format_speed, run_speed, write_speed_json
+
+    if args.json is not None:
+        _check_output_file(args.json, "--json")
 
     results = run_speed(steps=args.steps, vector_steps=args.vector_steps, rounds=args.rounds)
     print(format_speed(results))
