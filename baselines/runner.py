@@ -125,16 +125,18 @@ def record_figure_cases(chosen: list[Any], path: Path) -> None:
     """Episode 0 of every controller on the paper's figure cases, as entity trees of one recording."""
     import rerun as rr
 
-    from flexlaunch_env.tools.view import entity_name, record_episode
+    from flexlaunch_env.tools.rerun_recorder import PALETTE
+    from flexlaunch_env.tools.view import entity_name, record_episode, scenario_entity_name
 
     scenarios = split("test")
     recording = rr.RecordingStream("flexlaunch_benchmark")
     path.parent.mkdir(parents=True, exist_ok=True)
     recording.save(path)
     for title, name in figure_cases().items():
-        for controller in chosen:
-            prefix = f"{entity_name(title)}/{entity_name(controller.name)}"
-            record_episode(controller, recording, prefix, 0, **scenarios[name])
+        case = scenario_entity_name(title)
+        for index, controller in enumerate(chosen):
+            prefix = f"{case}/{entity_name(controller.name)}"
+            record_episode(controller, recording, prefix, 0, PALETTE[index % len(PALETTE)], case, **scenarios[name])
     recording.flush()
     recording.disconnect()
     print(f"recorded the figure cases to {path} (open with: rerun {path})")

@@ -48,12 +48,15 @@ def test_recorded_episode_verifies_and_holds_the_entities(tmp_path):
     assert verified.returncode == 0, verified.stderr
     paths = entity_paths(path)
     expected = {
-        "/pd/ep000/signals/attitude/theta_rad",
-        "/pd/ep000/signals/actuator/eps_dot_rad_s",
+        "/pd/ep000/signals/pitch_deg/theta_deg",
+        "/pd/ep000/signals/swivel_rate_deg_s/eps_dot_deg_s",
         "/pd/ep000/signals/modes/eta_bending_1",
         "/pd/ep000/signals/modes/eta_slosh_1",
-        "/pd/ep000/signals/loads/engine_moment_n_m",
-        "/pd/ep000/signals/safety/cost_load",
+        "/pd/ep000/signals/actuator_moment_kn_m/engine_moment_kn_m",
+        "/pd/ep000/signals/deflection_mm/peak_deflection_mm",
+        "/pd/ep000/signals/safety_cost/cost_load",
+        "/pd/ep000/signals/reward/reward",
+        "/pd/ep000/events",
         "/pd/ep000/vehicle/axis",
         "/pd/ep000/vehicle/thrust",
         "/pd/ep000/vehicle/gyro",
@@ -133,3 +136,38 @@ def test_view_command_records_two_controllers(tmp_path):
     paths = entity_paths(path)
     assert any(p.startswith("/pd_paper_kp_2_8_kd_0_9_s/") for p in paths)
     assert any(p.startswith("/filtered_pd_bending_filter_low_pass/") for p in paths)
+
+
+def test_a_recording_holds_the_scenario_the_end_and_the_comparison_views(tmp_path):
+    """Protects what issue #16 asked of a recording, read back from the file: the scenario
+    (options, controller and its gains, seed, how and when each episode ended) as recording
+    properties, the end as an event, one set of mode shapes, and the comparison views that
+    overlay every controller; series in deg, mm and kN m."""
+    from flexlaunch_env.tools.cli import main
+
+    path = tmp_path / "view.rrd"
+    assert main(["view", "--preset", "fig13_calm", "--controllers", "pd", "lqg", "--out", str(path), "--seed", "7"]) == 0
+    paths = entity_paths(path)
+    assert "/mode_shapes/bending_1" in paths and not any(
+        p.endswith("/mode_shapes/bending_1") and p != "/mode_shapes/bending_1" for p in paths
+    )
+    assert "/pd_paper_kp_2_8_kd_0_9_s/ep000/events" in paths
+    assert "/lqg_integral_anti_windup/ep000/signals/deflection_mm/peak_deflection_mm" in paths
+    printed = subprocess.run(
+        [RERUN, "rrd", "print", "-vvv", str(path)], capture_output=True, text=True, env=ENV, check=True
+    ).stdout
+    properties = [block for block in printed.split("Chunk(") if "/__properties/scenario.pd_paper" in block]
+    assert properties, "no scenario property of the PD"
+    text = "".join(properties)
+    for column in (
+        "controller.kp",
+        "controller.kd_s",
+        "pitch_command_deg",
+        "ep000_seed",
+        "ep000_termination",
+        "ep000_end_time_s",
+    ):
+        assert column in text, column
+    assert "completed" in text and "2.8" in text
+    for view in ("pitch deg: every controller", "swivel rate deg s: every controller", "deflection mm: every controller"):
+        assert view in printed, view

@@ -2,13 +2,20 @@
 
 Per recorded episode, under ``{prefix}/ep{k:03d}/``:
 
-- ``signals/{attitude,actuator,modes,turbulence,loads,safety}/<name>``: scalar time series on
-  the ``time`` timeline (seconds), sent once per episode with ``send_columns``;
+- ``signals/<view>/<series>``: scalar time series on the ``time`` timeline (seconds), sent once
+  per episode with ``send_columns``, one view per magnitude in the paper's units (``VIEWS``:
+  pitch in deg, swivel rate in deg/s, actuator moment in kN m, deflection in mm, ...), each
+  series named and coloured (the controller's colour first);
+- ``events``: the episode's end (completed, diverged or break-up) at its instant;
 - ``vehicle/{axis,outline,thrust,gyro}``: the deformed launcher every
   ``frame_every_steps`` steps, deflection magnified (factor in the labels);
 
-and, static, ``{prefix}/mode_shapes/<mode>``: each elastic mode shape phi_i(x).
-A blueprint lays out attitude, actuator and loads plots beside the vehicle view. Needs the
+and, static, ``{static_prefix}/mode_shapes/<mode>``: each elastic mode shape phi_i(x) (one set
+per scenario when several controllers share a recording). The recording's properties
+(``scenario/<prefix>``) hold the env options, the controller, each episode's seed and how and
+when it ended. ``blueprint`` lays out one controller; ``comparison_blueprint`` adds a tab that
+overlays every controller's pitch, swivel, swivel rate, moment and deflection. Without a
+display, open a recording in the browser: ``rerun --web-viewer FILE.rrd``. Needs the
 ``viz`` extra: ``pip install 'flexlaunch[viz]'``.
 """
 
@@ -27,38 +34,91 @@ try:
 except ImportError as error:  # pragma: no cover - exercised only without the extra
     raise ImportError("recording needs rerun-sdk: pip install 'flexlaunch[viz]'") from error
 
-GROUPS = {
-    "attitude": ("theta_rad", "theta_cmd_rad", "theta_meas_rad", "alpha_rad", "q_rad_s", "q_meas_rad_s"),
-    "actuator": (
-        "eps_rad",
-        "eps_cmd_rad",
-        "eps_dot_rad_s",
-        "eps_ddot_rad_s2",
-        "time_on_rate_limit_s",
-        "time_on_deflection_limit_s",
+# Views of series of one magnitude each, in the units the paper and the benchmark use:
+# view -> ((series name, info key, factor from the info's SI unit), ...).
+DEG = math.degrees(1.0)
+VIEWS: dict[str, tuple[tuple[str, str, float], ...]] = {
+    "pitch_deg": (
+        ("theta_deg", "theta_rad", DEG),
+        ("theta_cmd_deg", "theta_cmd_rad", DEG),
+        ("theta_meas_deg", "theta_meas_rad", DEG),
     ),
-    "turbulence": ("alpha_turb_rad", "gust_m_s"),
-    "loads": ("peak_deflection_m", "load_fraction", "engine_moment_n_m", "qbar_alpha_pa_rad"),
-    "safety": ("cost_load", "cost_rate_limit", "cost_deflection_limit"),
+    "angle_of_attack_deg": (("alpha_deg", "alpha_rad", DEG), ("alpha_turb_deg", "alpha_turb_rad", DEG)),
+    "pitch_rate_deg_s": (("q_deg_s", "q_rad_s", DEG), ("q_meas_deg_s", "q_meas_rad_s", DEG)),
+    "swivel_deg": (("eps_deg", "eps_rad", DEG), ("eps_cmd_deg", "eps_cmd_rad", DEG)),
+    "swivel_rate_deg_s": (("eps_dot_deg_s", "eps_dot_rad_s", DEG),),
+    "swivel_acceleration_deg_s2": (("eps_ddot_deg_s2", "eps_ddot_rad_s2", DEG),),
+    "time_on_limits_s": (
+        ("on_rate_limit_s", "time_on_rate_limit_s", 1.0),
+        ("on_deflection_limit_s", "time_on_deflection_limit_s", 1.0),
+    ),
+    "gust_m_s": (("gust_m_s", "gust_m_s", 1.0),),
+    "deflection_mm": (("peak_deflection_mm", "peak_deflection_m", 1000.0),),
+    "load_fraction": (("load_fraction", "load_fraction", 1.0),),
+    "actuator_moment_kn_m": (("engine_moment_kn_m", "engine_moment_n_m", 1e-3),),
+    "qbar_alpha_kpa_rad": (("qbar_alpha_kpa_rad", "qbar_alpha_pa_rad", 1e-3),),
+    "safety_cost": (
+        ("cost_load", "cost_load", 1.0),
+        ("cost_rate_limit", "cost_rate_limit", 1.0),
+        ("cost_deflection_limit", "cost_deflection_limit", 1.0),
+    ),
+    "reward": (("reward", "reward", 1.0),),
 }
+# The views a controller's tab shows, and those the comparison tab overlays for every controller.
+TAB_VIEWS = ("pitch_deg", "swivel_deg", "swivel_rate_deg_s", "actuator_moment_kn_m", "deflection_mm", "load_fraction")
+SIDE_VIEWS = ("pitch_rate_deg_s", "angle_of_attack_deg", "gust_m_s", "safety_cost", "reward", "time_on_limits_s")
+COMPARED = (
+    ("pitch_deg", "theta_deg"),
+    ("swivel_deg", "eps_deg"),
+    ("swivel_rate_deg_s", "eps_dot_deg_s"),
+    ("actuator_moment_kn_m", "engine_moment_kn_m"),
+    ("deflection_mm", "peak_deflection_mm"),
+)
+PALETTE = ((31, 119, 180), (214, 39, 40), (44, 160, 44), (255, 127, 14), (148, 103, 189), (140, 86, 75), (227, 119, 194))
+SERIES_STYLE = ((31, 119, 180), (127, 127, 127), (255, 127, 14))  # first, second, third series of a view
+
+
+def _view(name: str, prefix: str) -> rrb.TimeSeriesView:
+    return rrb.TimeSeriesView(name=name.replace("_", " "), origin=f"/{prefix}", contents=f"/{prefix}/**/signals/{name}/**")
+
+
+def controller_tab(prefix: str) -> rrb.Horizontal:
+    """One controller: its main signals on the left, the vehicle, the other signals and the
+    modal coordinates on the right."""
+    return rrb.Horizontal(
+        rrb.Vertical(*[_view(name, prefix) for name in TAB_VIEWS]),
+        rrb.Vertical(
+            rrb.Spatial2DView(name="vehicle", origin=f"/{prefix}", contents=f"/{prefix}/**/vehicle/**"),
+            rrb.Tabs(*[_view(name, prefix) for name in SIDE_VIEWS]),
+            _view("modes", prefix),
+        ),
+        name=prefix,
+    )
+
+
+def comparison_tab(prefixes: list[str]) -> rrb.Horizontal:
+    """Every recorded controller's pitch, swivel, swivel rate, actuator moment and deflection
+    overlaid (one plot each), beside the vehicles side by side."""
+    overlays = [
+        rrb.TimeSeriesView(
+            name=f"{view.replace('_', ' ')}: every controller",
+            origin="/",
+            contents=[f"/{prefix}/**/signals/{view}/{series}" for prefix in prefixes],
+        )
+        for view, series in COMPARED
+    ]
+    vehicles = [rrb.Spatial2DView(name=prefix, origin=f"/{prefix}", contents=f"/{prefix}/**/vehicle/**") for prefix in prefixes]
+    return rrb.Horizontal(rrb.Vertical(*overlays), rrb.Vertical(*vehicles), name="compare")
 
 
 def blueprint(prefix: str) -> rrb.Blueprint:
-    """Attitude, actuator and loads plots on the left, the vehicle and mode shapes on the right."""
+    return rrb.Blueprint(controller_tab(prefix), collapse_panels=True)
+
+
+def comparison_blueprint(prefixes: list[str]) -> rrb.Blueprint:
+    """The comparison tab first, then one tab per controller."""
     return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Vertical(
-                rrb.TimeSeriesView(name="attitude", origin=f"/{prefix}", contents=f"/{prefix}/**/signals/attitude/**"),
-                rrb.TimeSeriesView(name="actuator", origin=f"/{prefix}", contents=f"/{prefix}/**/signals/actuator/**"),
-                rrb.TimeSeriesView(name="loads", origin=f"/{prefix}", contents=f"/{prefix}/**/signals/loads/**"),
-            ),
-            rrb.Vertical(
-                rrb.Spatial2DView(name="vehicle", origin=f"/{prefix}", contents=f"/{prefix}/**/vehicle/**"),
-                rrb.TimeSeriesView(name="modal coordinates", origin=f"/{prefix}", contents=f"/{prefix}/**/signals/modes/**"),
-                rrb.Spatial2DView(name="mode shapes", origin=f"/{prefix}/mode_shapes"),
-            ),
-        ),
-        collapse_panels=True,
+        rrb.Tabs(comparison_tab(prefixes), *[controller_tab(prefix) for prefix in prefixes]), collapse_panels=True
     )
 
 
@@ -85,6 +145,10 @@ class RerunRecorder(gym.Wrapper):
         record_every: int = 1,
         frame_every_steps: int = 5,
         application_id: str = "flexlaunch",
+        label: str | None = None,
+        color: tuple[int, int, int] = PALETTE[0],
+        static_prefix: str | None = None,
+        properties: dict[str, Any] | None = None,
     ) -> None:
         super().__init__(env)
         if record_every < 1 or frame_every_steps < 1:
@@ -92,6 +156,10 @@ class RerunRecorder(gym.Wrapper):
         if sum((path is not None, spawn, connect is not None, recording is not None)) != 1:
             raise ValueError("give exactly one of path, spawn=True, connect or recording")
         self.prefix = prefix.strip("/")
+        self.label = label if label is not None else self.prefix  # the series' legend names start with it
+        self.color = color
+        self.static_prefix = (static_prefix if static_prefix is not None else self.prefix).strip("/")
+        self.properties = dict(properties or {})
         self.record_every = record_every
         self.frame_every_steps = frame_every_steps
         self.episode = -1
@@ -118,6 +186,9 @@ class RerunRecorder(gym.Wrapper):
         return self.env.unwrapped.core  # type: ignore[attr-defined]
 
     def _log_static(self) -> None:
+        """The mode shapes under ``static_prefix`` (shared by every controller recorded on one
+        scenario: logged again, they overwrite the same static entities), the series' names and
+        colours, and the scenario as a recording property."""
         model = self.core.model
         x = np.linspace(0.0, model.vehicle.length_m, 200)
         if model.modes.n_modes:
@@ -127,7 +198,20 @@ class RerunRecorder(gym.Wrapper):
                 omega = model.modes.omega_rad_s[index]
                 points = np.stack([x, -3.0 * shape], axis=1)
                 strip = rr.LineStrips2D([points], labels=[f"{label}: {omega:.1f} rad/s"])
-                self.rec.log(f"{self.prefix}/mode_shapes/{label}", strip, static=True)
+                self.rec.log(f"{self.static_prefix}/mode_shapes/{label}", strip, static=True)
+        options = {key: str(value) for key, value in self.core.config.options().items()}
+        self.properties.setdefault("controller", self.label)
+        self.rec.send_property(
+            f"scenario.{self.prefix.replace('/', '.')}", rr.AnyValues(True, **{**options, **self._property_strings()})
+        )
+
+    def _property_strings(self) -> dict[str, str]:
+        return {key: str(value) for key, value in self.properties.items()}
+
+    def _style_series(self, base: str, view: str, series: str, position: int) -> None:
+        color = self.color if position == 0 else SERIES_STYLE[position % len(SERIES_STYLE)]
+        style = rr.SeriesLines(names=[f"{self.label}: {series}"], colors=[color], widths=[2.0 if position == 0 else 1.5])
+        self.rec.log(f"{base}/signals/{view}/{series}", style, static=True)
 
     # ------------------------------------------------------------------ episodes
     @property
@@ -141,6 +225,8 @@ class RerunRecorder(gym.Wrapper):
         self.flush()
         self.episode += 1
         self._step = 0
+        if "seed" in kwargs and kwargs["seed"] is not None:
+            self.properties[f"ep{self.episode:03d}_seed"] = kwargs["seed"]
         observation, info = self.env.reset(**kwargs)
         if self.recording_this_episode:
             self._log_frame(0.0)
@@ -154,21 +240,37 @@ class RerunRecorder(gym.Wrapper):
             self._append(info, reward)
             if self._step % self.frame_every_steps == 0 or terminated or truncated:
                 self._log_frame(info["time_s"])
+            if terminated or truncated:
+                self._log_end(info, terminated)
         return observation, reward, terminated, truncated, info
+
+    def _log_end(self, info: dict[str, Any], terminated: bool) -> None:
+        """The episode's end: an event at its instant (a text log entry on the time line) and,
+        as recording properties, how and when it ended."""
+        outcome = str(info.get("termination") or "diverged") if terminated else "completed"
+        time_s = float(info["time_s"])
+        self.rec.set_time("time", duration=time_s)
+        level = rr.TextLogLevel.ERROR if terminated else rr.TextLogLevel.INFO
+        self.rec.log(f"{self._base()}/events", rr.TextLog(f"{self.label}: {outcome} at t = {time_s:.2f} s", level=level))
+        self.properties[f"ep{self.episode:03d}_termination"] = outcome
+        self.properties[f"ep{self.episode:03d}_end_time_s"] = round(time_s, 6)
+        self.rec.send_property(f"scenario.{self.prefix.replace('/', '.')}", rr.AnyValues(True, **self._property_strings()))
 
     def _append(self, info: dict[str, Any], reward: float) -> None:
         model = self.core.model
         buffer = self._buffer
         if not buffer:  # first step of a recorded episode
-            signal_keys = ("time_s", *(name for names in GROUPS.values() for name in names))
-            buffer.update({key: [] for key in (*signal_keys, "reward", *(f"eta_{label}" for label in model.modes.labels))})
-            self._signal_keys = signal_keys
-        for key in self._signal_keys:
-            buffer[key].append(float(info[key]))
-        buffer["reward"].append(float(reward))
+            buffer["time_s"] = []
+            buffer.update({f"{view}/{series}": [] for view, items in VIEWS.items() for series, _, _ in items})
+            buffer.update({f"modes/eta_{label}": [] for label in model.modes.labels})
+        buffer["time_s"].append(float(info["time_s"]))
+        values = {**info, "reward": reward}
+        for view, items in VIEWS.items():
+            for series, key, factor in items:
+                buffer[f"{view}/{series}"].append(float(values[key]) * factor)
         etas = self.core.x[0, model.modal_slice][1::2].tolist()
         for label, eta in zip(model.modes.labels, etas, strict=True):
-            buffer[f"eta_{label}"].append(eta)
+            buffer[f"modes/eta_{label}"].append(eta)
 
     def flush(self) -> None:
         """Send the buffered episode's series as columns (one call per signal)."""
@@ -176,9 +278,12 @@ class RerunRecorder(gym.Wrapper):
             return
         times = rr.TimeColumn("time", duration=np.array(self._buffer.pop("time_s")))
         base = self._base()
+        positions: dict[str, int] = {}
         for key, values in self._buffer.items():
-            group = "modes" if key.startswith("eta_") else next((g for g, names in GROUPS.items() if key in names), "reward")
-            self.rec.send_columns(f"{base}/signals/{group}/{key}", indexes=[times], columns=rr.Scalars.columns(scalars=values))
+            view, series = key.split("/")
+            self._style_series(base, view, series, positions.setdefault(view, 0))
+            positions[view] += 1
+            self.rec.send_columns(f"{base}/signals/{key}", indexes=[times], columns=rr.Scalars.columns(scalars=values))
         self._buffer = {}
 
     def _log_frame(self, time_s: float) -> None:
