@@ -43,6 +43,7 @@ from flexlaunch_env.sim.turbulence import sigma_w_for
 SETTLING_BAND = 0.05  # settled when |theta_cmd - theta| stays within 5 % of the step
 HORIZON_S = 60.0  # every benchmark episode; 10 s hid a policy that diverges at 40 s
 BOOTSTRAP_RESAMPLES = 2000
+BENCHMARK_SEED = 1000  # a case's episode i flies scenario_seed(BENCHMARK_SEED, name) + i
 
 
 class Controller(Protocol):
@@ -380,7 +381,7 @@ def run_benchmark(
     controllers: list[Controller],
     splits: dict[str, dict[str, dict[str, Any]]],
     n_episodes: int,
-    seed: int = 1000,
+    seed: int = BENCHMARK_SEED,
     progress: bool = True,
     horizon_s: float = HORIZON_S,
     workers: int | None = 1,

@@ -80,6 +80,8 @@ def run_benchmark_command(
     rl_runs: list[Path] | None = None,
     workers: int | None = None,
     ray_address: str | None = None,
+    rerun_case_names: list[str] | None = None,
+    rerun_episodes: list[int] | None = None,
 ) -> int:
     """``workers``/``ray_address``: the cases as tasks on Ray (``campaign.run_tasks``); without
     either, in this process."""
@@ -87,6 +89,11 @@ def run_benchmark_command(
 
     check_workers(workers)
     check_ray_address(ray_address)
+    if (rerun_case_names is not None or rerun_episodes is not None) and rerun_path is None:
+        raise ValueError("--rerun-cases and --rerun-episodes choose what --rerun FILE records: give --rerun")
+    recorded = rerun_cases(rerun_case_names)
+    if rerun_episodes is not None and (not rerun_episodes or min(rerun_episodes) < 0):
+        raise ValueError(f"--rerun-episodes must be episode indices >= 0, got {rerun_episodes}")
     if workers is None and ray_address is None:
         workers = 1
     names = SPLITS if split_name == "all" else (split_name,)
@@ -117,29 +124,53 @@ def run_benchmark_command(
             )
     print("wrote " + ", ".join(str(path) for path in paths))
     if rerun_path is not None:
-        record_figure_cases(chosen, rerun_path)
+        record_cases(chosen, rerun_path, recorded, rerun_episodes or [0])
     return 0
 
 
-def record_figure_cases(chosen: list[Any], path: Path) -> None:
-    """Episode 0 of every controller on the paper's figure cases, as entity trees of one recording."""
-    import rerun as rr
+def rerun_cases(names: list[str] | None) -> dict[str, str]:
+    """Entity title -> case name of the cases to record: the paper's figure cases by default,
+    else the named cases of either split (an unknown name raises, naming the known ones)."""
+    if names is None:
+        return dict(figure_cases())
+    known = {**split("train"), **split("test")}
+    unknown = [name for name in names if name not in known]
+    if unknown:
+        raise ValueError(f"--rerun-cases: unknown case(s) {unknown}; the cases are {sorted(known)}")
+    return {name: name for name in names}
 
-    from flexlaunch_env.tools.rerun_recorder import PALETTE
+
+def record_cases(chosen: list[Any], path: Path, cases: dict[str, str], episodes: list[int]) -> None:
+    """The chosen episodes of every controller on the chosen cases, as the benchmark flew them
+    (the case's seeds, its 60 s horizon), as entity trees of one recording: one tree per case
+    (its number-padded title), one per controller inside, one comparison tab per case."""
+    import rerun as rr
+    import rerun.blueprint as rrb
+
+    from baselines.benchmark import BENCHMARK_SEED, HORIZON_S, scenario_seed
+    from flexlaunch_env.tools.rerun_recorder import PALETTE, comparison_tab
     from flexlaunch_env.tools.view import entity_name, record_episode, scenario_entity_name
 
-    scenarios = split("test")
+    scenarios = {**split("train"), **split("test")}
     recording = rr.RecordingStream("flexlaunch_benchmark")
     path.parent.mkdir(parents=True, exist_ok=True)
-    recording.save(path)
-    for title, name in figure_cases().items():
-        case = scenario_entity_name(title)
+    entities = {title: scenario_entity_name(title) for title in cases}
+    tabs = [comparison_tab([f"{entities[title]}/{entity_name(c.name)}" for c in chosen], name=title) for title in cases]
+    recording.save(path, default_blueprint=rrb.Blueprint(rrb.Tabs(*tabs), collapse_panels=True))
+    for title, name in cases.items():
+        case = entities[title]
+        options = {**scenarios[name], "episode_length_s": HORIZON_S}
         for index, controller in enumerate(chosen):
-            prefix = f"{case}/{entity_name(controller.name)}"
-            record_episode(controller, recording, prefix, 0, PALETTE[index % len(PALETTE)], case, **scenarios[name])
+            for episode in episodes:
+                prefix = f"{case}/{entity_name(controller.name)}" + (f"/episode_{episode}" if len(episodes) > 1 else "")
+                seed = scenario_seed(BENCHMARK_SEED, name) + episode
+                record_episode(controller, recording, prefix, seed, PALETTE[index % len(PALETTE)], case, **options)
     recording.flush()
     recording.disconnect()
-    print(f"recorded the figure cases to {path} (open with: rerun {path})")
+    print(
+        f"recorded {len(cases)} case(s) x {len(chosen)} controllers x {len(episodes)} episode(s) to {path}"
+        f" (open with: rerun {path}; without a display: rerun --web-viewer {path})"
+    )
 
 
 def algorithm_summaries(results: dict[str, Any], chosen: list[Any]) -> dict[str, Any]:

@@ -72,7 +72,7 @@ def test_recording_does_not_change_the_episode_and_skips_episodes(tmp_path):
     np.testing.assert_array_equal(np.array(plain), np.array(recorded))
     env.reset(seed=4)  # episode 1: not recorded
     env.step(np.zeros(1, dtype=np.float32))
-    assert not env.recording_this_episode and env._buffer == {}
+    assert not env.recording_this_episode and env.log._buffer == {}
     env.close()
 
 
@@ -171,3 +171,52 @@ def test_a_recording_holds_the_scenario_the_end_and_the_comparison_views(tmp_pat
     assert "completed" in text and "2.8" in text
     for view in ("pitch deg: every controller", "swivel rate deg s: every controller", "deflection mm: every controller"):
         assert view in printed, view
+
+
+def test_a_vector_env_records_the_chosen_sub_envs_across_autoresets(tmp_path):
+    """Protects VectorRerunRecorder (issue #16): only the chosen sub-envs are recorded, each
+    episode of each (the autoreset starts the next), and recording changes no step."""
+    from flexlaunch_env.env import FlexLaunchVectorEnv
+    from flexlaunch_env.tools.rerun_recorder import VectorRerunRecorder
+
+    path = tmp_path / "vector.rrd"
+    plain = FlexLaunchVectorEnv(num_envs=3, episode_length_s=0.2, turbulence="severe")
+    env = VectorRerunRecorder(
+        FlexLaunchVectorEnv(num_envs=3, episode_length_s=0.2, turbulence="severe"), [0, 2], path, prefix="vec"
+    )
+    first, _ = plain.reset(seed=5)
+    second, _ = env.reset(seed=5)
+    for _ in range(45):  # 20-step episodes: two autoresets
+        first, *_ = plain.step(np.full(3, 0.2))
+        second, *_ = env.step(np.full(3, 0.2))
+        np.testing.assert_array_equal(first, second)
+    env.close()
+    paths = entity_paths(path)
+    for row in (0, 2):
+        for episode in (0, 1):
+            assert f"/vec/env{row:03d}/ep{episode:03d}/signals/pitch_deg/theta_deg" in paths
+            assert f"/vec/env{row:03d}/ep{episode:03d}/events" in paths
+    assert not any(p.startswith("/vec/env001") for p in paths)
+    with pytest.raises(ValueError, match=r"distinct sub-env indices in \[0, 3\)"):
+        VectorRerunRecorder(FlexLaunchVectorEnv(num_envs=3), [0, 3], tmp_path / "bad.rrd")
+
+
+def test_the_benchmark_records_the_chosen_cases_and_episodes_as_it_flew_them(tmp_path, capsys):
+    """Protects `flexlaunch benchmark --rerun FILE --rerun-cases ... --rerun-episodes ...`: the
+    named cases and episodes, on the benchmark's own seeds and 60 s horizon (the recorded end
+    time is the benchmark's), and a bad case name refused before the run."""
+    from baselines.runner import record_cases
+    from flexlaunch_env.tools.cli import main
+
+    path = tmp_path / "cases.rrd"
+    record_cases([PDController()], path, {"test/step +0.5 deg": "test/step +0.5 deg"}, [0, 2])
+    paths = entity_paths(path)
+    for episode in (0, 2):
+        assert f"/test_step_0_5_deg/pd_paper_kp_2_8_kd_0_9_s/episode_{episode}/ep000/events" in paths
+    printed = subprocess.run(
+        [RERUN, "rrd", "print", "-vvv", str(path)], capture_output=True, text=True, env=ENV, check=True
+    ).stdout
+    assert "60.0" in "".join(block for block in printed.split("Chunk(") if "/__properties/" in block)  # the 60 s horizon
+    assert main(["benchmark", "--quick", "--rerun", str(tmp_path / "x.rrd"), "--rerun-cases", "no such case"]) == 2
+    assert "--rerun-cases: unknown case(s) ['no such case']" in capsys.readouterr().err
+    assert main(["benchmark", "--quick", "--rerun-episodes", "1"]) == 2

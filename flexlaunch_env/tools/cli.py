@@ -53,6 +53,10 @@ def _parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--no-rl", action="store_true", help="leave the RL policy out")
     bench.add_argument("--rerun", type=Path, default=None, help="also record the paper's figure cases to this .rrd file")
+    bench.add_argument("--rerun-cases", nargs="+", default=None, metavar="CASE", help="with --rerun: these cases instead")
+    bench.add_argument(
+        "--rerun-episodes", nargs="+", type=int, default=None, metavar="K", help="with --rerun: episodes (default 0)"
+    )
     bench.add_argument("--ray-address", default=None, help="spread the cases over a Ray cluster (HOST:PORT or auto)")
     bench.add_argument("--workers", type=int, default=None, help="parallel tasks: more than 1 starts a local Ray (default 1)")
 
@@ -134,6 +138,8 @@ def _benchmark(args: argparse.Namespace) -> int:
         args.rl_runs,
         args.workers,
         args.ray_address,
+        args.rerun_cases,
+        args.rerun_episodes,
     )
 
 

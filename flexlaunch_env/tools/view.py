@@ -21,8 +21,8 @@ def entity_name(controller_name: str) -> str:
 
 
 def scenario_entity_name(title: str) -> str:
-    """A scenario's entity name with its numbers zero-padded, so "Fig. 8" sorts before "Fig. 10"."""
-    return re.sub(r"\d+", lambda number: number.group().zfill(2), entity_name(title))
+    """A scenario's entity name with figure numbers zero-padded, so "Fig. 8" sorts before "Fig. 10"."""
+    return re.sub(r"fig_(\d+)", lambda number: f"fig_{number.group(1).zfill(2)}", entity_name(title))
 
 
 def controller_properties(controller: Any) -> dict[str, str]:
