@@ -178,9 +178,15 @@ class FlexLaunchEnv(gym.Env[np.ndarray, np.ndarray]):
         """``rgb_array``: (240, 640, 3) uint8, deflection magnified by ``render_exaggeration``."""
         if self.render_mode != "rgb_array":
             return None
+        from flexlaunch_env.model.layout import EPS, THETA
         from flexlaunch_env.tools.render import launcher_frame
 
-        return launcher_frame(self.core.pose(0), self.config.render_exaggeration)
+        core = self.core
+        caption = (
+            f"t = {float(core.time_s()[0]):.2f} s   theta = {math.degrees(core.x[0, THETA]):+.2f} deg"
+            f"   eps = {math.degrees(core.x[0, EPS]):+.2f} deg"
+        )
+        return launcher_frame(core.pose(0), self.config.render_exaggeration, caption=caption)
 
 
 TERMINATION_LABELS = np.array(["", "diverged", "break_up"])  # info["termination"] by code

@@ -220,3 +220,20 @@ def test_the_benchmark_records_the_chosen_cases_and_episodes_as_it_flew_them(tmp
     assert main(["benchmark", "--quick", "--rerun", str(tmp_path / "x.rrd"), "--rerun-cases", "no such case"]) == 2
     assert "--rerun-cases: unknown case(s) ['no such case']" in capsys.readouterr().err
     assert main(["benchmark", "--quick", "--rerun-episodes", "1"]) == 2
+
+
+def test_the_frame_keeps_the_thrust_vector_inside_and_has_a_legend():
+    """Protects the rgb_array picture (issue #16): the thrust line at full swivel stays inside
+    the frame (no orange on its border columns), the legend and caption are drawn (text pixels
+    top left and top right), and edges are anti-aliased (intermediate shades, not 1-px lines)."""
+    from flexlaunch_env.tools.render import THRUST_ORANGE
+
+    env = gym.make("FlexLaunch-v2", render_mode="rgb_array", turbulence="none")
+    env.reset(seed=0)
+    for _ in range(30):
+        env.step(np.array([1.0], dtype=np.float32))
+    frame = env.render()
+    orange = np.all(np.abs(frame.astype(int) - np.array(THRUST_ORANGE)) < 30, axis=2)
+    assert orange[60:].any() and not orange[:, 0].any() and not orange[:, -1].any()
+    assert (frame[:40, :200] < 200).any() and (frame[:20, -250:] < 200).any()  # legend, caption
+    assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 50  # blended edge shades
