@@ -109,13 +109,14 @@ def write_frames_figure(path: str, preset: str = "fig15", times_s: tuple[float, 
     env = gym.make("FlexLaunch-v2", preset=preset, render_mode="rgb_array", episode_length_s=max(times_s) + 0.01)
     controller = PDController().for_env(env)
     observation, _ = env.reset(seed=0)
-    frames, step, dt_s = [], 0, env.unwrapped.config.plant.dt_s  # type: ignore[attr-defined]
+    frames: list[np.ndarray] = []
+    step, dt_s = 0, env.unwrapped.config.plant.dt_s  # type: ignore[attr-defined]
     for time_s in times_s:
         while step * dt_s < time_s - 1e-9:
             observation, *_ = env.step(controller.predict(observation)[0])
             step += 1
         frame = env.render()
-        assert frame is not None
+        assert isinstance(frame, np.ndarray)
         frames.append(frame)
     Image.fromarray(np.vstack(frames)).save(path)
 
