@@ -3,6 +3,7 @@ sloshing column against each sloshing model, and Figs. 13-14's case under both s
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -78,7 +79,8 @@ def fig2_mode_shapes(vehicle: Vehicle, out_dir: Path) -> Path:
         axis.axhline(0.0, color="k", linewidth=0.5)
         omega = modes.omega_rad_s[index]
         axis.set_title(f"mode {index + 1}: {omega:.1f} rad/s (paper {paper.BENDING_RAD_S[index]})")
-        axis.set_xlabel("x (m)")
+        axis.set_xlabel("x from base (m)")
+        axis.set_ylabel("phi_i(x) / max |phi_i|")
     fig.suptitle("Fig. 2: first four normalised bending modes")
     return _save(fig, out_dir / "fig2_mode_shapes.png")
 
@@ -99,7 +101,7 @@ def fig4_normal_load(vehicle: Vehicle, out_dir: Path) -> Path:
 
 def fig5_open_loop_eigenvalues(vehicle: Vehicle, out_dir: Path) -> Path:
     plt = _pyplot()
-    fig, axis = plt.subplots(figsize=(7, 5))
+    fig, (whole, zoom) = plt.subplots(1, 2, figsize=(12, 5))
     cases = (
         ("rigid", ModelConfig(n_bending_modes=0, servo=False), "o"),
         ("+ servo", ModelConfig(n_bending_modes=0), "s"),
@@ -107,12 +109,21 @@ def fig5_open_loop_eigenvalues(vehicle: Vehicle, out_dir: Path) -> Path:
     )
     for label, config, marker in cases:
         eigenvalues = np.linalg.eigvals(build_linear_model(config, vehicle).A)
-        axis.plot(eigenvalues.real, eigenvalues.imag, marker, fillstyle="none", label=label)
-    axis.axvline(0.0, color="k", linewidth=0.5)
-    axis.set_xlabel("Re (1/s)")
-    axis.set_ylabel("Im (rad/s)")
-    axis.set_title("Fig. 5: uncoupled open-loop eigenvalues, t = 63 s")
-    axis.legend()
+        for axis in (whole, zoom):
+            axis.plot(eigenvalues.real, eigenvalues.imag, marker, fillstyle="none", label=label)
+    for index, value in enumerate(paper.RIGID_EIGENVALUES):  # Section VI, eigenvalues of A_RR
+        zoom.plot(value, 0.0, "+", color="k", markersize=14, label="paper (A_RR)" if index == 0 else None)
+    for axis in (whole, zoom):
+        axis.axvline(0.0, color="k", linewidth=0.5)
+        axis.axhline(0.0, color="k", linewidth=0.5)
+        axis.set_xlabel("Re (1/s)")
+        axis.set_ylabel("Im (rad/s)")
+        axis.legend()
+    zoom.set_xlim(-3.0, 3.0)
+    zoom.set_ylim(-3.0, 3.0)
+    whole.set_title("Fig. 5: uncoupled open-loop eigenvalues, t = 63 s")
+    zoom.set_title("zoom on the rigid-body poles (|Re|, |Im| < 3)")
+    fig.tight_layout()
     return _save(fig, out_dir / "fig5_open_loop_eigenvalues.png")
 
 
@@ -125,46 +136,125 @@ def closed_loop_frequency_response(model: LinearModel, outputs: list[str], omega
     return response
 
 
-def _bode(model: LinearModel, outputs: list[str], title: str, path: Path) -> Path:
+DISPLAY_NAMES = {"alpha_rad": "alpha", "theta_rad": "theta", "eps_rad": "eps_T", "eta_bending_1": "eta_1 (bending mode 1)"}
+
+
+def closed_loop_margins(model: LinearModel, output: str) -> tuple[float, float, float, float]:
+    """python-control's margins of the closed-loop transfer theta_cmd -> ``output`` under PD,
+    read as a loop transfer (gain margin dB, its frequency, phase margin deg, its frequency):
+    the reading whose crossover frequencies match the paper's Section VI values (0.53 rad/s for
+    eps_T and eta_1 with one bending mode, about 9.5 rad/s for the attitude)."""
+    import control
+
+    A = closed_loop_matrix(model, KP, KD)
+    command = (model.B[:, 0] * KP)[:, None]
+    row = np.eye(model.n_states)[model.index(output)][None, :]
+    gain, phase, _, w_gain, w_phase, _ = control.stability_margins(control.ss(A, command, row, np.zeros((1, 1))))
+    gain_db = 20.0 * math.log10(gain) if gain and math.isfinite(gain) and gain > 0 else math.inf
+    return gain_db, float(w_gain), float(phase), float(w_phase)
+
+
+def _bode(model: LinearModel, outputs: list[str], title: str, path: Path, paper_notes: dict[str, str]) -> Path:
+    """Closed-loop gain and phase (wrapped to +/-180 deg) theta_cmd -> each output, each
+    output's margins marked at their frequencies, the paper's values beside ours in the legend."""
     plt = _pyplot()
     omega = np.logspace(-2, 3, 800)
     response = closed_loop_frequency_response(model, outputs, omega)
-    fig, (gain, phase) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    for name, values in zip(outputs, response, strict=True):
-        gain.semilogx(omega, 20 * np.log10(np.abs(values) + 1e-300), label=name)
-        phase.semilogx(omega, np.degrees(np.unwrap(np.angle(values))), label=name)
+    fig, (gain, phase) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    for index, (name, values) in enumerate(zip(outputs, response, strict=True)):
+        color = f"C{index}"
+        gm_db, gm_w, pm_deg, pm_w = closed_loop_margins(model, name)
+        ours = f"Gm {gm_db:.1f} dB at {gm_w:.3g} rad/s, Pm {pm_deg:.1f} deg at {pm_w:.3g} rad/s"
+        label = f"{DISPLAY_NAMES.get(name, name)}: {ours}" + (f"\n    paper: {paper_notes[name]}" if name in paper_notes else "")
+        gain.semilogx(omega, 20 * np.log10(np.abs(values) + 1e-300), color=color, label=label)
+        phase.semilogx(omega, (np.degrees(np.angle(values)) + 180.0) % 360.0 - 180.0, color=color)
+        for w, axis in ((gm_w, phase), (pm_w, gain)):
+            if math.isfinite(w):
+                axis.axvline(w, color=color, linestyle=":", linewidth=1)
+    phase.axhline(-180.0, color="k", linewidth=0.5)
+    phase.set_ylim(-185.0, 185.0)
+    phase.set_yticks([-180, -90, 0, 90, 180])
+    gain.axhline(0.0, color="k", linewidth=0.5)
     gain.set_ylabel("gain (dB)")
-    phase.set_ylabel("phase (deg)")
-    phase.set_xlabel("frequency (rad/s)")
-    gain.legend()
+    phase.set_ylabel("phase (deg, wrapped)")
+    phase.set_xlabel("frequency (rad/s); dotted: each output's margin frequencies")
+    gain.legend(fontsize=8, loc="lower left")
     gain.set_title(title)
+    fig.tight_layout()
     return _save(fig, path)
 
 
 def fig6_bode_rigid(vehicle: Vehicle, out_dir: Path) -> Path:
     model = build_linear_model(ModelConfig(n_bending_modes=0), vehicle)
     title = f"Fig. 6: closed loop theta_cmd -> alpha, theta, eps_T (rigid + servo, Kp = {KP}, Kd = {KD} s)"
-    return _bode(model, ["alpha_rad", "theta_rad", "eps_rad"], title, out_dir / "fig6_bode_rigid.png")
+    theta, eps = paper.THETA_GAIN_MARGIN, paper.EPS_MARGINS
+    notes = {
+        "theta_rad": f"Gm {theta['gain_margin_db']} dB at {theta['frequency_rad_s']} rad/s, Pm infinite",
+        "eps_rad": f"Gm {eps['gain_margin_db']} dB at {eps['gain_frequency_rad_s']} rad/s,"
+        f" Pm {eps['phase_margin_deg']} deg at {eps['phase_frequency_rad_s']} rad/s",
+    }
+    return _bode(model, ["alpha_rad", "theta_rad", "eps_rad"], title, out_dir / "fig6_bode_rigid.png", notes)
 
 
 def fig7_bode_flexible(vehicle: Vehicle, out_dir: Path) -> Path:
     model = build_linear_model(ModelConfig(n_bending_modes=1), vehicle)
     title = "Fig. 7: closed loop with bending mode 1 (zeta_s = 0.015)"
-    return _bode(model, ["alpha_rad", "theta_rad", "eps_rad", "eta_bending_1"], title, out_dir / "fig7_bode_flexible.png")
+    eps = paper.FLEX_EPS_MARGINS
+    notes = {
+        "eps_rad": f"Gm {eps['gain_margin_db']} dB at {eps['gain_frequency_rad_s']} rad/s,"
+        f" Pm {eps['phase_margin_deg']} deg at {eps['phase_frequency_rad_s']} rad/s",
+        "eta_bending_1": "Gm -5.6 dB at 0.53 rad/s, Pm 71.7 deg at 0.064 rad/s",
+    }
+    outputs = ["alpha_rad", "theta_rad", "eps_rad", "eta_bending_1"]
+    return _bode(model, outputs, title, out_dir / "fig7_bode_flexible.png", notes)
+
+
+def _branches(locus: np.ndarray) -> np.ndarray:
+    """Poles (n_gains, n_poles) reordered so each column follows one branch: each gain's poles
+    matched to the previous gain's by the least total distance (scipy's assignment)."""
+    from scipy.optimize import linear_sum_assignment
+
+    ordered = np.array(locus, dtype=complex)
+    for row in range(1, ordered.shape[0]):
+        cost = np.abs(ordered[row - 1][:, None] - ordered[row][None, :])
+        _, columns = linear_sum_assignment(cost)
+        ordered[row] = ordered[row][columns]
+    return ordered
 
 
 def root_locus_figure(vehicle: Vehicle, out_dir: Path) -> Path:
     plt = _pyplot()
     model = build_linear_model(ModelConfig(n_bending_modes=0, servo=False), vehicle)
-    kp = np.linspace(0.0, 10.0, 400)
-    fig, axis = plt.subplots(figsize=(7, 5))
-    for kd, style in ((0.0, "."), (paper.PD_RIGID_IDEAL["kd"], ",")):
-        locus = root_locus_kp(model, kp, kd)
-        axis.plot(locus.real.ravel(), locus.imag.ravel(), style, markersize=2, label=f"Kd = {kd} s, Kp 0..10")
+    kp = np.linspace(0.0, 10.0, 1001)
+    marked = (0.5, 1.0, 2.8, 5.0, 10.0)
+    fig, axis = plt.subplots(figsize=(8, 6))
+    for index, kd in enumerate((0.0, paper.PD_RIGID_IDEAL["kd"])):
+        color = f"C{index}"
+        locus = root_locus_kp(model, kp, kd)  # (n_kp, n_poles)
+        ordered = _branches(locus)
+        for branch in range(ordered.shape[1]):
+            axis.plot(
+                ordered[:, branch].real,
+                ordered[:, branch].imag,
+                "-",
+                color=color,
+                linewidth=1.5,
+                label=f"Kd = {kd} s, Kp 0 to 10" if branch == 0 else None,
+            )
+        axis.plot(ordered[0].real, ordered[0].imag, "x", color=color, markersize=9)  # Kp = 0: open loop
+        for value in marked:
+            row = int(np.argmin(np.abs(kp - value)))
+            axis.plot(ordered[row].real, ordered[row].imag, "o", color=color, markersize=4)
+            for pole in ordered[row]:
+                if pole.imag >= 0.0:
+                    axis.annotate(
+                        f"{value:g}", (pole.real, pole.imag), textcoords="offset points", xytext=(4, 4), fontsize=7, color=color
+                    )
     axis.axvline(0.0, color="k", linewidth=0.5)
+    axis.axhline(0.0, color="k", linewidth=0.5)
     axis.set_xlabel("Re (1/s)")
     axis.set_ylabel("Im (rad/s)")
-    axis.set_title("Root locus over Kp, rigid body, ideal actuator")
+    axis.set_title("Root locus over Kp, rigid body, ideal actuator (x: Kp = 0; dots labelled with Kp)")
     axis.legend()
     return _save(fig, out_dir / "root_locus_kp.png")
 
