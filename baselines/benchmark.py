@@ -77,7 +77,7 @@ class EpisodeBatch:
     failure_time_s: np.ndarray  # nan for a success
     score: np.ndarray  # mean per-step cost over the horizon, a failure's remaining steps at the bound's cost
     metrics: dict[str, np.ndarray]
-    trace: dict[str, np.ndarray]  # time histories of episode 0, for plots
+    trace: dict[str, Any]  # every episode's traced signals (n_samples, n_episodes), nan after its end, and the limits
     deterministic: bool = False
     linear: dict[str, Any] | None = None  # linear_verdict of the bound controller
     horizon_s: float = HORIZON_S
@@ -135,17 +135,18 @@ def run_episodes(
     sums = {key: np.zeros(n) for key in ("itae", "square", "rate_time", "duration")}
     peaks = {key: np.zeros(n) for key in ("theta", "eps", "eps_rate", "moment", "deflection", "load")}
     last_outside = np.zeros(n)
-    trace: dict[str, list[float]] = {
-        key: [] for key in ("time_s", "theta_deg", "theta_cmd_deg", "eps_deg", "eps_cmd_deg", "theta_meas_deg", "eps_dot_deg_s")
+    trace: dict[str, list[np.ndarray]] = {
+        key: [] for key in ("time_s", *TRACED, *(f"{k}:min" for k in TRACED), *(f"{k}:max" for k in TRACED))
     }
+    window: dict[str, np.ndarray] = {}
     state, episode_start = None, np.ones(n, dtype=bool)
-    for _ in range(steps):
+    for step in range(steps):
         action, state = controller.predict(observation, state, episode_start, deterministic=True)
         episode_start[:] = False
         observation, _, terminated, truncated, info = env.step(action)
         _accumulate(info, alive, sums, peaks, last_outside, dt, step_rad)
-        if keep_trace and alive[0]:
-            _record_trace(trace, info)
+        if keep_trace:
+            _record_trace(trace, window, info, alive, step % TRACE_EVERY == TRACE_EVERY - 1)
         ended = terminated & alive
         flying = alive & ~terminated
         clipped = np.clip(np.asarray(action, dtype=np.float64).reshape(n), -1.0, 1.0)
@@ -176,7 +177,9 @@ def run_episodes(
     if env.config.task.command == "random_step":  # a random amplitude per episode: no one step to compare with
         metrics["overshoot_pct"][:] = math.nan
         metrics["settling_time_s"][:] = math.nan
-    traces = {key: np.array(values) for key, values in trace.items()}
+    traces: dict[str, Any] = {key: np.array(values) for key, values in trace.items()}  # (n_samples, n_episodes)
+    limits = env.unwrapped.core.limits
+    traces["limits"] = {"eps_deg": math.degrees(limits.max_deflection_rad), "eps_dot_deg_s": math.degrees(limits.max_rate_rad_s)}
     success = failure == ""
     return EpisodeBatch(
         success,
@@ -230,14 +233,40 @@ def _accumulate(
     last_outside[outside] = time_s[outside]
 
 
-def _record_trace(trace: dict[str, list[float]], info: dict[str, np.ndarray]) -> None:
-    trace["time_s"].append(float(info["time_s"][0]))
-    trace["theta_deg"].append(math.degrees(info["theta_rad"][0]))
-    trace["theta_cmd_deg"].append(math.degrees(info["theta_cmd_rad"][0]))
-    trace["eps_deg"].append(math.degrees(info["eps_rad"][0]))
-    trace["eps_cmd_deg"].append(math.degrees(info["eps_cmd_rad"][0]))
-    trace["theta_meas_deg"].append(math.degrees(info["theta_meas_rad"][0]))
-    trace["eps_dot_deg_s"].append(math.degrees(info["eps_dot_rad_s"][0]))
+DEG = math.degrees(1.0)
+TRACED = {  # trace key -> (info key, factor): the signals the paper's Figs. 8-16 plot, in their units
+    "theta_deg": ("theta_rad", DEG),
+    "theta_cmd_deg": ("theta_cmd_rad", DEG),
+    "theta_meas_deg": ("theta_meas_rad", DEG),
+    "q_deg_s": ("q_rad_s", DEG),
+    "q_meas_deg_s": ("q_meas_rad_s", DEG),
+    "eps_deg": ("eps_rad", DEG),
+    "eps_dot_deg_s": ("eps_dot_rad_s", DEG),
+    "actuator_moment_kn_m": ("engine_moment_n_m", 1e-3),
+    "peak_deflection_mm": ("peak_deflection_m", 1e3),
+}
+
+
+def _record_trace(
+    trace: dict[str, list[np.ndarray]], window: dict[str, np.ndarray], info: dict[str, np.ndarray], alive: np.ndarray, close: bool
+) -> None:
+    """Every episode's traced signals, one sample per TRACE_EVERY steps, with each window's
+    minimum and maximum (so an oscillation faster than the sampling shows as a band, not as
+    an alias); nan once an episode has ended."""
+    for key, (source, factor) in TRACED.items():
+        value = np.where(alive, info[source] * factor, math.nan)
+        if f"{key}:min" in window:
+            window[f"{key}:min"] = np.fmin(window[f"{key}:min"], value)
+            window[f"{key}:max"] = np.fmax(window[f"{key}:max"], value)
+        else:
+            window[f"{key}:min"], window[f"{key}:max"] = value, value
+        if close:
+            trace[key].append(value)
+    if close:
+        trace["time_s"].append(np.asarray(info["time_s"][:1], dtype=float))
+        for key, value in window.items():
+            trace[key].append(np.where(alive, value, math.nan))
+        window.clear()
 
 
 def linear_verdict(controller: Any, env: Any) -> dict[str, Any] | None:
@@ -424,7 +453,7 @@ def run_benchmark(
     finally:
         bar.close()
     for index, (name, controller) in enumerate(cases):  # in case order, whatever order they finished in
-        summary, trace = done[index]
+        summary, trace = done[index]  # bands over the case's episodes
         results["scenarios"].setdefault(name, {})[controller.name] = summary
         if trace is not None:
             results["traces"].setdefault(name, {})[controller.name] = trace
@@ -487,7 +516,7 @@ the old fixed-step table measured, over 60 s. All other test cases lie outside i
 Every episode lasts 60 s (10 s hid a policy that diverges at 40 s).
 """
 
-TRACE_EVERY = 5  # traces kept at 20 Hz (of the 100 Hz steps), 4 significant digits: the plots need no more
+TRACE_EVERY = 10  # traces kept at 10 Hz (of the 100 Hz steps) as percentile bands, 4 significant digits
 
 
 def scenario_seed(seed: int, name: str) -> int:
@@ -496,8 +525,33 @@ def scenario_seed(seed: int, name: str) -> int:
     return seed + 1000 * (zlib.crc32(name.encode()) % 100_000)
 
 
-def _decimated(trace: dict[str, np.ndarray]) -> dict[str, list[float]]:
-    return {key: [float(f"{value:.4g}") for value in values[::TRACE_EVERY]] for key, values in trace.items()}
+BAND_PERCENTILES = (10.0, 50.0, 90.0)
+
+
+def _decimated(trace: dict[str, Any]) -> dict[str, Any]:
+    """The traces as the plots read them: time, then per signal the median over the episodes
+    still flying of the sampled value, the 10th percentile of each window's minimum and the 90th
+    of its maximum (4 significant digits; None where none flies), the flying fraction, and the
+    actuator limits."""
+    import warnings
+
+    alive = np.isfinite(trace["theta_deg"])
+    bands: dict[str, Any] = {
+        "time_s": [float(f"{value:.4g}") for value in trace["time_s"][:, 0]],
+        "flying": [round(float(value), 3) for value in alive.mean(axis=1)],
+        "limits": trace["limits"],
+    }
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-nan samples: every episode has ended
+        for key in TRACED:
+            low = np.nanpercentile(trace[f"{key}:min"], BAND_PERCENTILES[0], axis=1)
+            mid = np.nanpercentile(trace[key], BAND_PERCENTILES[1], axis=1)
+            high = np.nanpercentile(trace[f"{key}:max"], BAND_PERCENTILES[2], axis=1)
+            bands[key] = {
+                name: [None if not math.isfinite(value) else float(f"{value:.4g}") for value in values]
+                for name, values in (("p10", low), ("p50", mid), ("p90", high))
+            }
+    return bands
 
 
 SHOWN = ("rms_error_deg", "overshoot_pct", "peak_actuator_moment_n_m", "peak_deflection_mm", "rate_limit_time_s")

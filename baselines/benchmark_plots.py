@@ -21,40 +21,123 @@ def _pyplot():
 
 
 def write_plots(results: dict[str, Any], out_dir: Path) -> list[Path]:
-    paths = [_responses(results, out_dir), _aggregates(results, out_dir)]
+    paths: list[Path | None] = [*_figure_responses(results, out_dir), _aggregates(results, out_dir)]
     for split in results["splits"]:
-        paths.append(_case_bars(results, out_dir, split, "success", f"success_{split}.png", "success rate (Wilson 95 %)"))
-        paths.append(_case_bars(results, out_dir, split, "score", f"score_{split}.png", "episode score (mean, 95 % CI)"))
+        paths.append(_case_heatmap(results, out_dir, split, "success", f"success_{split}.png"))
+        paths.append(_case_heatmap(results, out_dir, split, "score", f"score_{split}.png"))
     return [path for path in paths if path is not None]
 
 
-def _responses(results: dict[str, Any], out_dir: Path) -> Path | None:
-    cases = {title: name for title, name in figure_cases().items() if name in results["traces"]}
-    if not cases:
-        return None
+# The paper's Figs. 8-16 as the benchmark's figure cases show them: figure -> (case figure,
+# panels); a panel is (trace key, y label, limit key or None, with the command line). Figs. 11,
+# 12, 14 and 16 plot other signals of the cases of Figs. 10, 10, 13 and 15.
+FIGURES: dict[str, tuple[str, tuple[tuple[str, str, str | None, bool], ...]]] = {
+    "Fig. 8": ("Fig. 8", (("theta_deg", "theta (deg)", None, True), ("eps_deg", "eps_T (deg)", "eps_deg", False))),
+    "Fig. 9": ("Fig. 9", (("theta_deg", "theta (deg)", None, True), ("eps_deg", "eps_T (deg)", "eps_deg", False))),
+    "Fig. 10": ("Fig. 10", (("theta_deg", "theta (deg)", None, True), ("eps_deg", "eps_T (deg)", "eps_deg", False))),
+    "Fig. 11": ("Fig. 10", (("actuator_moment_kn_m", "actuator moment I_e eps_ddot (kN m)", None, False),)),
+    "Fig. 12": ("Fig. 10", (("peak_deflection_mm", "peak deflection (mm)", None, False),)),
+    "Fig. 13": (
+        "Fig. 13",
+        (
+            ("theta_deg", "theta (deg)", None, True),
+            ("eps_deg", "eps_T (deg)", "eps_deg", False),
+            ("eps_dot_deg_s", "swivel rate (deg/s)", "eps_dot_deg_s", False),
+        ),
+    ),
+    "Fig. 14": (
+        "Fig. 13",
+        (("theta_meas_deg", "gyro theta_meas (deg)", None, True), ("q_meas_deg_s", "gyro q_meas (deg/s)", None, False)),
+    ),
+    "Fig. 15": (
+        "Fig. 15",
+        (
+            ("theta_deg", "theta (deg)", None, True),
+            ("eps_deg", "eps_T (deg)", "eps_deg", False),
+            ("eps_dot_deg_s", "swivel rate (deg/s)", "eps_dot_deg_s", False),
+        ),
+    ),
+    "Fig. 16": (
+        "Fig. 15",
+        (("theta_meas_deg", "gyro theta_meas (deg)", None, True), ("q_meas_deg_s", "gyro q_meas (deg/s)", None, False)),
+    ),
+}
+RIGID_EQUIVALENT = {"theta_meas_deg": "theta_deg", "q_meas_deg_s": "q_deg_s"}  # drawn thin beside the gyro signal
+PAPER_MARKS = {"Fig. 12": (1.2, 8.0, "paper: about 8 mm at t = 1.2 s")}
+
+
+def shown_controllers(results: dict[str, Any]) -> list[str]:
+    """The controllers the response figures draw: every classical one, and of each RL algorithm
+    the seed that ships (all seeds would bury the picture; the tables keep them)."""
+    algorithms = results.get("algorithms", {})
+    seeds = {name for summary in algorithms.values() for name in summary["seeds"]}
+    shipped = set()
+    for summary in algorithms.values():
+        run_seed = str(summary["shipped_run"]).rstrip("/").rsplit("_seed", 1)[-1]
+        shipped |= {name for name in summary["seeds"] if name.endswith(f"seed {run_seed}")}
+    return [name for name in results["controllers"] if name not in seeds or name in shipped]
+
+
+def _figure_responses(results: dict[str, Any], out_dir: Path) -> list[Path]:
+    """One PNG per paper figure (fig08.png ... fig16.png): per controller the median over the
+    case's episodes and the 10-90 % band, the command dashed, the swivel and rate limits dotted,
+    the full horizon; a caption with the episodes and how many were still flying at the end."""
+    titles = {str(title).split(" (")[0]: name for title, name in figure_cases().items()}
+    controllers = shown_controllers(results)
     plt = _pyplot()
-    fig, axes = plt.subplots(2, len(cases), figsize=(4 * len(cases), 6), squeeze=False)
-    for column, (title, name) in enumerate(cases.items()):
-        for controller, trace in results["traces"][name].items():
-            time_s = np.array(trace["time_s"])
-            axes[0, column].plot(time_s, trace["theta_deg"], label=controller, linewidth=0.9)
-            axes[1, column].plot(time_s, trace["eps_deg"], label=controller, linewidth=0.8)
-        time_s = np.array(next(iter(results["traces"][name].values()))["time_s"])
-        command = next(iter(results["traces"][name].values()))["theta_cmd_deg"]
-        axes[0, column].plot(time_s, command, "k--", linewidth=0.8, label="command")
-        for bound in (-6.0, 6.0):
-            axes[1, column].axhline(bound, color="grey", linestyle=":", linewidth=0.8)
-        axes[0, column].set_title(title, fontsize=9)
-        axes[0, column].set_ylabel("theta (deg)")
-        axes[1, column].set_ylabel("eps_T (deg); +/-6 deg stops")
-        axes[1, column].set_xlabel("t (s)")
-    axes[0, 0].legend(fontsize=7)
-    fig.suptitle(f"episode 0 of each controller, {results['horizon_s']:g} s")
-    fig.tight_layout()
-    path = out_dir / "responses.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    paths = []
+    for figure, (case_figure, panels) in FIGURES.items():
+        case = titles.get(case_figure)
+        if case is None or case not in results["traces"]:
+            continue
+        traces = results["traces"][case]
+        fig, axes = plt.subplots(len(panels), 1, figsize=(10, 2.6 * len(panels) + 0.8), sharex=True, squeeze=False)
+        for row, (key, label, limit, command) in enumerate(panels):
+            axis = axes[row, 0]
+            for index, controller in enumerate(name for name in controllers if name in traces):
+                trace = traces[controller]
+                time_s = np.array(trace["time_s"])
+                color = f"C{index}"
+                low, mid, high = (np.array(trace[key][p], dtype=float) for p in ("p10", "p50", "p90"))
+                flying_end = trace["flying"][-1]
+                axis.fill_between(time_s, low, high, color=color, alpha=0.2, linewidth=0)
+                axis.plot(time_s, mid, color=color, linewidth=1.2, label=f"{controller} (flying at the end: {flying_end:.0%})")
+                if key in RIGID_EQUIVALENT:
+                    rigid = np.array(trace[RIGID_EQUIVALENT[key]]["p50"], dtype=float)
+                    axis.plot(time_s, rigid, color=color, linewidth=0.6, linestyle="--")
+            first = traces[next(name for name in controllers if name in traces)]
+            if command:
+                axis.plot(
+                    first["time_s"], np.array(first["theta_cmd_deg"]["p50"], dtype=float), "k--", linewidth=0.9, label="command"
+                )
+            if limit is not None:
+                bound = first["limits"][limit]
+                for sign in (-1.0, 1.0):
+                    axis.axhline(sign * bound, color="grey", linestyle=":", linewidth=1.0)
+                axis.annotate(f"limit +/-{bound:g}", (0.99, 0.95), xycoords="axes fraction", ha="right", va="top", fontsize=8)
+            if figure in PAPER_MARKS and row == 0:
+                t_mark, value, text = PAPER_MARKS[figure]
+                axis.plot([t_mark], [value], "k*", markersize=10, label=text)
+            axis.set_ylabel(label)
+            axis.grid(alpha=0.3)
+        axes[0, 0].legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+        axes[-1, 0].set_xlabel("t (s)")
+        note = (
+            " (thin dashed: the rigid-body theta and q the gyros would see without bending)"
+            if "Fig. 14" in figure or "Fig. 16" in figure
+            else ""
+        )
+        fig.suptitle(
+            f"{figure} ({case.split('/', 1)[1]} case, {results['n_episodes']} episodes of {results['horizon_s']:g} s):"
+            f" median and 10-90 % band{note}",
+            fontsize=10,
+        )
+        fig.tight_layout()
+        path = out_dir / f"fig{int(figure.split()[-1]):02d}.png"
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        paths.append(path)
+    return paths
 
 
 def _aggregates(results: dict[str, Any], out_dir: Path) -> Path:
@@ -89,37 +172,52 @@ def _aggregates(results: dict[str, Any], out_dir: Path) -> Path:
     return path
 
 
-def _case_bars(results: dict[str, Any], out_dir: Path, split: str, kind: str, filename: str, xlabel: str) -> Path:
-    """One horizontal group per case of a split, one bar per controller, its interval drawn."""
+def _case_heatmap(results: dict[str, Any], out_dir: Path, split: str, kind: str, filename: str) -> Path:
+    """Cases (rows) by controllers (columns): the success rate with its Wilson interval, or the
+    mean episode score with its 95 % interval, written in each cell; a case every episode of
+    which failed is hatched and says so."""
     plt = _pyplot()
     names = results["splits"][split]
     controllers = list(results["controllers"])
-    height = 0.8 / len(controllers)
-    fig, axis = plt.subplots(figsize=(10, 1.0 + 0.32 * len(names) * len(controllers) ** 0.5))
-    positions = np.arange(len(names))[::-1]
-    for index, controller in enumerate(controllers):
-        values, low, high = [], [], []
-        for name in names:
+    values = np.full((len(names), len(controllers)), np.nan)
+    texts = [["" for _ in controllers] for _ in names]
+    all_failed = np.zeros_like(values, dtype=bool)
+    for row, name in enumerate(names):
+        for column, controller in enumerate(controllers):
             summary = results["scenarios"][name][controller]
+            all_failed[row, column] = summary["successes"] == 0
             if kind == "success":
-                value = summary["success_rate"]
-                interval = summary["success_ci95"] or [value, value]
+                values[row, column] = summary["success_rate"]
+                interval = summary["success_ci95"]
+                texts[row][column] = f"{summary['successes']}/{summary['episodes']}" + (
+                    f"\n[{interval[0]:.2f}, {interval[1]:.2f}]" if interval else "\n(one run)"
+                )
             else:
-                value = summary["score"]["mean"]
-                half = summary["score"]["ci95"]
-                half = 0.0 if half is None or not np.isfinite(half) else half
-                interval = [value - half, value + half]
-            values.append(value)
-            low.append(value - interval[0])
-            high.append(interval[1] - value)
-        axis.barh(positions - index * height, values, height, xerr=[low, high], capsize=2, label=controller)
-    axis.set_yticks(positions - 0.4 + height / 2)
+                mean, half = summary["score"]["mean"], summary["score"]["ci95"]
+                values[row, column] = np.log10(max(mean, 1e-6))
+                spread = "" if half is None or not np.isfinite(half) else f"\n+/-{half:.2g}"
+                texts[row][column] = "all failed" if all_failed[row, column] else f"{mean:.3g}{spread}"
+    width = max(8.0, 2.0 + 1.25 * len(controllers))
+    fig, axis = plt.subplots(figsize=(width, 1.2 + 0.42 * len(names)))
+    cmap = "RdYlGn" if kind == "success" else "RdYlGn_r"
+    image = axis.imshow(
+        values, aspect="auto", cmap=cmap, vmin=0.0 if kind == "success" else None, vmax=1.0 if kind == "success" else None
+    )
+    for row in range(len(names)):
+        for column in range(len(controllers)):
+            axis.text(column, row, texts[row][column], ha="center", va="center", fontsize=6.5)
+            if all_failed[row, column]:
+                axis.add_patch(
+                    plt.Rectangle((column - 0.5, row - 0.5), 1, 1, fill=False, hatch="///", edgecolor="black", linewidth=0)
+                )
+    axis.set_xticks(range(len(controllers)))
+    axis.set_xticklabels(controllers, rotation=30, ha="right", fontsize=8)
+    axis.set_yticks(range(len(names)))
     axis.set_yticklabels([name.split("/", 1)[1] for name in names], fontsize=8)
-    if kind == "score":
-        axis.set_xscale("log")
-    axis.set_xlabel(xlabel)
-    axis.set_title(f"{split} split, {results['horizon_s']:g} s episodes")
-    axis.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    bar = fig.colorbar(image, ax=axis, fraction=0.03)
+    bar.set_label("success rate" if kind == "success" else "log10 mean episode score (lower is better)")
+    what = "successes / episodes [Wilson 95 %]" if kind == "success" else "mean episode score +/- 95 % CI half-width"
+    axis.set_title(f"{split} split, {results['horizon_s']:g} s episodes: {what}\nhatched: every episode failed", fontsize=9)
     fig.tight_layout()
     path = out_dir / filename
     fig.savefig(path, dpi=100)

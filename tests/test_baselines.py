@@ -194,10 +194,17 @@ def test_benchmark_binds_every_controller_to_its_scenario(tmp_path):
     path.write_text(text.replace("gyro_x_m = 21.5", "gyro_x_m = 12.0"))
     seen = []
 
+    actions = []
+
     class Spy(PDController):
         def for_env(self, env):
             seen.append(env.unwrapped.control_settings)
             return super().for_env(env)
+
+        def predict(self, observation, state=None, episode_start=None, deterministic=True):
+            action, state = super().predict(observation, state, episode_start, deterministic)
+            actions.append(np.array(action))
+            return action, state
 
     scenario = {
         "vehicle_file": str(path),
@@ -211,5 +218,6 @@ def test_benchmark_binds_every_controller_to_its_scenario(tmp_path):
     (settings,) = seen
     assert settings.x_gyro_m == 12.0 and settings.dt_s == pytest.approx(0.02)
     assert settings.action_scale_rad == pytest.approx(math.radians(3.0))
-    assert batch.trace["eps_cmd_deg"][0] == pytest.approx(2.8 * 0.5, rel=1e-5)
+    assert actions[0][0, 0] * 3.0 == pytest.approx(2.8 * 0.5, rel=1e-5)  # the first command, in deg of the 3 deg limit
+    assert batch.trace["eps_deg"].shape == (300, 1)  # 60 s at 50 Hz sampled every 10th step; deterministic: one episode
     assert batch.linear == {"nominal": True, "stable_models": 1, "models": 1}

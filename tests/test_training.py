@@ -104,7 +104,7 @@ def test_benchmark_quick_writes_outputs(tmp_path):
     for summary in results["controllers"].values():  # the fields issue #14 names, per controller
         assert {"observes", "horizon_s", "test"} <= set(summary)
         assert {"success_rate", "success_ci95", "score"} <= set(summary["test"]) and "iqm" in summary["test"]["score"]
-    for name in ("benchmark.md", "responses.png", "aggregates.png", "success_test.png", "score_test.png"):
+    for name in ("benchmark.md", "fig08.png", "fig13.png", "fig16.png", "aggregates.png", "success_test.png", "score_test.png"):
         assert (out / name).is_file(), name
 
 
