@@ -8,7 +8,9 @@ written), in completion order.
 
 - ``workers == 1`` and no address: in this process, one task after another, no Ray.
 - Otherwise Ray: the cluster at ``ray_address`` (``ray start --head`` prints it; "auto" finds
-  a local one), or a local Ray started with ``workers`` CPUs (default: this machine's). Each task
+  a local one), or a local Ray started with ``workers`` CPUs (default: this machine's), its
+  workers at normal priority (Ray renices them to 15 by default, and on a busy machine a
+  campaign then crawls: a loop ran 7x slower in a worker than in the driver). Each task
   takes one CPU and runs its numba step and torch on one thread. At most ``workers`` tasks are
   in flight. A worker that dies mid-task has the task retried (``MAX_RETRIES``, Ray's system
   failure retries); a task that raises fails the campaign with the task's error.
@@ -48,6 +50,18 @@ def check_ray_address(address: str | None) -> None:
             f"--ray-address {address!r}: no Ray cluster reachable there ({error}); start one with"
             " 'ray start --head' and pass the address it prints"
         ) from None
+
+
+WORKER_NICENESS = "0"  # Ray's default renices its workers to 15: on a busy machine they starve (7x slower, measured)
+
+
+def start_local_ray(cpus: int | None) -> None:
+    """A local Ray of ``cpus`` CPUs (default: this machine's) whose workers run at normal
+    priority (``RAY_worker_niceness``, unless the environment sets it)."""
+    import ray
+
+    os.environ.setdefault("RAY_worker_niceness", WORKER_NICENESS)
+    ray.init(num_cpus=cpus or os.cpu_count(), include_dashboard=False, log_to_driver=False)
 
 
 def uses_ray(workers: int | None, ray_address: str | None) -> bool:
@@ -100,7 +114,7 @@ def run_tasks(
         if ray_address is not None:
             ray.init(address=ray_address, log_to_driver=False)
         else:
-            ray.init(num_cpus=workers or os.cpu_count(), include_dashboard=False, log_to_driver=False)
+            start_local_ray(workers)
     try:
         limit = workers if workers is not None else max(int(ray.cluster_resources().get("CPU", 1)), 1)
         remote = ray.remote(num_cpus=1, max_retries=MAX_RETRIES)(_in_worker)
@@ -122,4 +136,4 @@ def run_tasks(
             ray.shutdown()
 
 
-__all__ = ["MAX_RETRIES", "check_ray_address", "check_workers", "run_tasks", "uses_ray"]
+__all__ = ["MAX_RETRIES", "check_ray_address", "check_workers", "run_tasks", "start_local_ray", "uses_ray"]

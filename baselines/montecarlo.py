@@ -579,9 +579,59 @@ def run_montecarlo_command(
     return summaries
 
 
+def measure_scaling(campaign: Campaign, rounds: int, workers: int = 2) -> dict[str, Any]:
+    """Flights per second of ``campaign`` in this process (one worker, no Ray) against ``workers``
+    Ray workers, alternating over ``rounds`` rounds in one run (a speed claim is a ratio measured
+    beside its reference): the Ray session and its workers are started and warmed first, so the
+    rates are the campaign's, not the start-up's. Each round flies the whole campaign afresh in a
+    temporary folder; the results of every run are checked equal."""
+    import tempfile
+
+    import ray
+
+    from baselines.campaign import run_tasks, start_local_ray
+
+    if rounds < 1:
+        raise ValueError(f"--scaling needs at least one round, got {rounds}")
+    if workers < 2:
+        raise ValueError(f"--scaling compares one worker with more: --workers must be at least 2, got {workers}")
+    started_here = not ray.is_initialized()
+    if started_here:
+        start_local_ray(workers)
+    try:
+        warm = Campaign(campaign.controller, samples=workers, horizon_s=1.0, models=1, chunk_flights=1, policy=campaign.policy)
+        run_tasks(run_chunk, [(warm, i, i + 1) for i in range(workers)], lambda *_: None, workers=workers)
+        rows: list[dict[str, float]] = []
+        reference: dict[str, np.ndarray] | None = None
+        for index in range(rounds):
+            row: dict[str, float] = {}
+            for label, count in (("one_worker", 1), ("ray_workers", workers)):
+                with tempfile.TemporaryDirectory() as folder:
+                    start = time.perf_counter()
+                    flights = run_campaign(campaign, Path(folder), workers=count, progress=False)
+                    row[f"{label}_flights_per_s"] = campaign.samples / (time.perf_counter() - start)
+                if reference is None:
+                    reference = flights
+                elif not all(np.array_equal(reference[key], flights[key], equal_nan=True) for key in reference):
+                    raise RuntimeError("a scaling run's flights differ from the first run's")
+            row["ratio"] = row["ray_workers_flights_per_s"] / row["one_worker_flights_per_s"]
+            rows.append(row)
+            print(
+                f"round {index + 1}/{rounds}: 1 worker {row['one_worker_flights_per_s']:.1f} flights/s, {workers} Ray workers"
+                f" {row['ray_workers_flights_per_s']:.1f} flights/s, ratio {row['ratio']:.2f}",
+                flush=True,
+            )
+    finally:
+        if started_here:
+            ray.shutdown()
+    ratios = [row["ratio"] for row in rows]
+    return {"samples": campaign.samples, "workers": workers, "rounds": rows, "ratio_min": min(ratios), "ratio_max": max(ratios)}
+
+
 __all__ = [
     "Campaign",
     "flights_needed",
+    "measure_scaling",
     "replay_flight",
     "report_markdown",
     "run_campaign",

@@ -23,9 +23,19 @@ TASK_TITLE = "ray::_in_worker"  # the process title of a Ray worker running a ca
 
 @pytest.fixture(scope="module")
 def local_ray():
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    from baselines.campaign import start_local_ray
+
+    start_local_ray(2)
     yield
     ray.shutdown()
+
+
+def test_local_ray_workers_run_at_normal_priority(local_ray):
+    """Protects campaign speed on a busy machine: Ray renices its workers to 15 by default,
+    and a worker then ran a loop 7x slower than the driver while another process was busy."""
+    niceness: dict[int, int] = {}
+    run_tasks(os.nice, [0, 0], niceness.__setitem__, workers=2)  # os.nice(0) reads a process's niceness
+    assert niceness == {0: 0, 1: 0}
 
 
 def _equal(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> bool:

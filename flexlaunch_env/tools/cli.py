@@ -101,6 +101,9 @@ def _parser() -> argparse.ArgumentParser:
     mc.add_argument("--no-progress", action="store_true", help="no progress bar")
     mc.add_argument("--replay", type=int, default=None, metavar="FLIGHT", help="fly one flight of the campaign in --out again")
     mc.add_argument("--rerun", type=Path, default=None, help="with --replay: record the flight to this .rrd file")
+    mc.add_argument(
+        "--scaling", type=int, default=None, metavar="ROUNDS", help="measure 1 worker against --workers (default 2) Ray workers"
+    )
 
     train = commands.add_parser("train", help="train an SB3 policy on the randomised scenario mixture")
     train.add_argument("--algo", choices=["ppo", "sac"], required=True)
@@ -232,6 +235,19 @@ def _montecarlo(args: argparse.Namespace) -> int:
         _check_output_file(args.json, "--json")
     if not 0.0 < args.confidence < 1.0:
         raise ValueError(f"--confidence must lie in (0, 1), got {args.confidence!r}")
+    if args.scaling is not None:
+        import json
+
+        from baselines.montecarlo import measure_scaling
+
+        if len(campaigns) != 1:
+            raise ValueError("--scaling measures one controller's campaign: give one --controller")
+        measured = measure_scaling(campaigns[0], args.scaling, args.workers or 2)
+        print(f"ratio {measured['ratio_min']:.2f}-{measured['ratio_max']:.2f} over {args.scaling} rounds")
+        if args.json is not None:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(json.dumps(measured, indent=2) + "\n")
+        return 0
     command = " ".join(["flexlaunch", *sys.argv[1:]]) if sys.argv[1:2] == ["montecarlo"] else "flexlaunch montecarlo"
     summaries = run_montecarlo_command(
         campaigns, out, args.json, args.workers, args.ray_address, args.resume, args.confidence, not args.no_progress, command
