@@ -260,9 +260,14 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
-def train_seed(payload: tuple[str, Path, int, Path, int | None, bool]) -> dict[str, Any]:
-    """One run of ``train_seeds`` (a campaign task): its metadata."""
-    algo, config_path, seed, out_dir, timesteps, resume = payload
+def train_seed(payload: tuple[str, Path, int, Path, int | None, bool, bool]) -> dict[str, Any]:
+    """One run of ``train_seeds`` (a campaign task): its metadata. ``one_thread``: torch on one
+    thread, as the task holds one CPU (a Ray task)."""
+    algo, config_path, seed, out_dir, timesteps, resume, one_thread = payload
+    if one_thread:
+        import torch
+
+        torch.set_num_threads(1)
     return train(algo, config_path, seed, out_dir, timesteps, progress=False, resume=resume)
 
 
@@ -282,13 +287,14 @@ def train_seeds(
     seed order."""
     from tqdm import tqdm
 
-    from baselines.campaign import check_ray_address, check_workers, run_tasks
+    from baselines.campaign import check_ray_address, check_workers, run_tasks, uses_ray
 
     load_config(config_path, algo)  # a bad config fails here, before any task starts
     check_workers(workers)
     check_ray_address(ray_address)
     config_path, out_parent = config_path.resolve(), out_parent.resolve()  # a worker's folder may differ
-    payloads = [(algo, config_path, seed, out_parent / f"{algo}_seed{seed}", timesteps, resume) for seed in seeds]
+    one_thread = uses_ray(workers, ray_address)
+    payloads = [(algo, config_path, seed, out_parent / f"{algo}_seed{seed}", timesteps, resume, one_thread) for seed in seeds]
     done: dict[int, dict[str, Any]] = {}
     with tqdm(total=len(seeds), desc=f"{algo} seeds", unit="run") as bar:
         run_tasks(train_seed, payloads, done.__setitem__, workers, ray_address, progress=bar.update)
