@@ -109,8 +109,8 @@ class Campaign:
         reserved = sorted(set(self.options) & set(RESERVED_OPTIONS))
         if reserved:
             raise ValueError(f"option(s) {reserved} are set by the campaign (--dispersion, --models, --horizon-s)")
-        if self.controller != "rl" and self.policy is not None:
-            raise ValueError("--policy is for --controller rl")
+        if self.controller not in ("rl", "rl_sac") and self.policy is not None:
+            raise ValueError("--policy is for --controller rl or rl_sac")
         make_config(**self.scenario())  # every option valid (and the preset known) before any work
 
     # ------------------------------------------------------------------ flights
@@ -200,7 +200,10 @@ def run_chunk(task: tuple[Campaign, int, int]) -> dict[str, np.ndarray]:
 
     campaign, lo, hi = task
     controller = controller_by_key(campaign.controller, Path(campaign.policy) if campaign.policy else None)
+    if hasattr(controller, "batch_invariant"):  # a trained policy: float64, so a flight does not depend on its chunk
+        controller = controller.batch_invariant()
     options, seeds = campaign.chunk_options(lo, hi)
+    options["threads"] = 1  # a task holds one CPU (the results do not depend on the thread count)
     with one_blas_thread():  # the controller's small products too (a 1024 x 30 by 30 x 30 product each step)
         batch = run_episodes(controller, options, hi - lo, 0, campaign.horizon_s, seeds=seeds, keep_trace=False, linear=False)
     flights = np.arange(lo, hi)
@@ -414,6 +417,8 @@ def replay_flight(campaign: Campaign, flight: int, rerun_path: Path | None = Non
 
     replay = campaign.replay_options(flight)
     controller = controller_by_key(campaign.controller, Path(campaign.policy) if campaign.policy else None)
+    if hasattr(controller, "batch_invariant"):  # as run_chunk flew it
+        controller = controller.batch_invariant()
     env = gym.make("FlexLaunch-v2", **replay["options"])
     if rerun_path is not None:
         import rerun as rr

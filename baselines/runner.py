@@ -12,20 +12,23 @@ from baselines.pd import PDController
 from flexlaunch_env.sim.scenarios import SPLITS, figure_cases, split
 
 # The shipped run's best model on validation (training/select.py), never chosen on the test split.
-SHIPPED_POLICY = Path(__file__).resolve().parent.parent / "training" / "policies" / "ppo" / "best_model.zip"
+POLICIES = Path(__file__).resolve().parent.parent / "training" / "policies"
+SHIPPED_POLICY = POLICIES / "ppo" / "best_model.zip"
+SHIPPED_POLICIES = {"rl": SHIPPED_POLICY, "rl_sac": POLICIES / "sac" / "best_model.zip"}  # each algorithm's chosen run
 DEFAULT_EPISODES, QUICK_EPISODES = 20, 3
 
 
 def controller_by_key(key: str, policy: Path | None = None) -> Any:
-    """'pd', 'filtered_pd', 'lqg' or 'rl' (the shipped policy unless ``policy`` is given)."""
+    """'pd', 'filtered_pd', 'lqg', 'rl' (the shipped PPO policy unless ``policy`` is given) or
+    'rl_sac' (the shipped SAC policy unless ``policy`` is given)."""
     if key == "pd":
         return PDController()
     if key == "filtered_pd":
         return FilteredPDController()
     if key == "lqg":
         return LQGController()
-    if key == "rl":
-        path = policy if policy is not None else SHIPPED_POLICY
+    if key in SHIPPED_POLICIES:
+        path = policy if policy is not None else SHIPPED_POLICIES[key]
         if not path.is_file():
             raise ValueError(f"no RL policy at {path}; train one (flexlaunch train) or leave 'rl' out")
         from training.policy import SB3Policy
@@ -34,7 +37,7 @@ def controller_by_key(key: str, policy: Path | None = None) -> Any:
     raise ValueError(f"controller {key!r}; choose one of {CONTROLLER_KEYS}")
 
 
-CONTROLLER_KEYS = ("pd", "filtered_pd", "lqg", "rl")
+CONTROLLER_KEYS = ("pd", "filtered_pd", "lqg", "rl", "rl_sac")
 
 
 def controllers(policy: Path | None, with_rl: bool, rl_runs: list[Path] | None = None) -> list[Any]:
@@ -43,7 +46,7 @@ def controllers(policy: Path | None, with_rl: bool, rl_runs: list[Path] | None =
     by algorithm for the statistics over seeds)."""
     if rl_runs and (policy is not None or not with_rl):
         raise ValueError("--rl-runs flies the runs' policies: it cannot go with --policy or --no-rl")
-    chosen = [controller_by_key(key, policy) for key in CONTROLLER_KEYS if key != "rl"]
+    chosen = [controller_by_key(key, policy) for key in CONTROLLER_KEYS if key not in SHIPPED_POLICIES]
     if rl_runs:
         chosen += [rl_run_policy(run) for run in rl_runs]
     elif with_rl:

@@ -28,11 +28,12 @@ def _equal(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> bool:
     return a.keys() == b.keys() and all(np.array_equal(a[key], b[key], equal_nan=True) for key in a)
 
 
-@pytest.mark.parametrize("controller", ["pd", "lqg"])
+@pytest.mark.parametrize("controller", ["pd", "lqg", "rl", "rl_sac"])
 def test_a_flight_does_not_depend_on_the_chunking(tmp_path, controller):
     """Protects the campaign's core promise: flight i's model and seed depend on (seed, i) alone
     and a vector-env batch flies each env independently, so one chunk, chunks of 5 and chunks of
-    1 give the same flights bit for bit (PD is elementwise; the LQG multiplies matrices)."""
+    1 give the same flights bit for bit (PD is elementwise; the LQG multiplies matrices; the
+    trained policies run in float64 numpy, since torch's float32 products change with the batch)."""
     results = [
         run_campaign(Campaign(controller, chunk_flights=size, **SMALL), tmp_path / str(size), workers=1, progress=False)
         for size in (12, 5, 1)
@@ -236,3 +237,22 @@ def test_the_command_writes_the_report_and_replays_a_flight(tmp_path, capsys):
     assert "flight 3 (lqg): completed at t = 2.00 s" in capsys.readouterr().out
     assert recording.stat().st_size > 10_000
     assert main(["montecarlo", "--controller", "pd", "lqg", "--out", str(out), "--replay", "3"]) == 2
+
+
+@pytest.mark.parametrize("key", ["rl", "rl_sac"])
+def test_a_batch_invariant_policy_acts_as_the_trained_one(key):
+    """Protects SB3Policy.batch_invariant: its float64 actions equal SB3's predict to float32
+    round-off, and a row's action does not depend on the other rows of the batch."""
+    from baselines.runner import controller_by_key
+
+    policy = controller_by_key(key)
+    exact = policy.batch_invariant()
+    rng = np.random.default_rng(3)
+    observations = rng.normal(scale=0.05, size=(7, 4)).astype(np.float32)
+    expected, _ = policy.predict(observations)
+    actions, state = exact.predict(observations)
+    np.testing.assert_allclose(actions, expected, atol=2e-6)
+    for row in range(7):
+        alone, _ = exact.predict(observations[row : row + 1])
+        assert alone[0, 0] == actions[row, 0]
+    assert state.shape == (7, 64)

@@ -63,6 +63,62 @@ class SB3Policy:
         state[starts] = 0.0
         state = np.roll(state, -width, axis=1)
         state[:, -width:] = batch
-        action, _ = self.model.predict(state, deterministic=deterministic)
+        if self._layers is not None and deterministic:
+            action = self._numpy_action(state)
+        else:
+            action, _ = self.model.predict(state, deterministic=deterministic)
         action = np.asarray(action, dtype=np.float32).reshape(-1, 1)
         return (action[0] if obs.ndim == 1 else action), state
+
+    _layers: list[tuple[np.ndarray, np.ndarray, str]] | None = None
+
+    def batch_invariant(self) -> SB3Policy:
+        """The same policy whose deterministic action is computed in float64 numpy, row by row
+        the same whatever the batch (torch's float32 products differ with the batch size in the
+        last bits: a Monte Carlo flight must not depend on its chunk). Actions agree with
+        ``model.predict``'s to float32 round-off. MLP policies of PPO (tanh or ReLU, clipped to
+        [-1, 1]) and SAC (tanh-squashed mean) only."""
+        import torch
+
+        policy = self.model.policy
+        if hasattr(policy, "actor") and hasattr(policy.actor, "mu"):  # SAC
+            hidden, head, output = policy.actor.latent_pi, policy.actor.mu, "tanh"
+        elif hasattr(policy, "mlp_extractor") and hasattr(policy, "action_net"):  # PPO
+            hidden, head, output = policy.mlp_extractor.policy_net, policy.action_net, "clip"
+        else:
+            raise ValueError(f"batch_invariant supports SB3 PPO and SAC MLP policies, not {type(policy).__name__}")
+        layers: list[tuple[np.ndarray, np.ndarray, str]] = []
+        modules = list(hidden)
+        for index, module in enumerate(modules):
+            if isinstance(module, torch.nn.Linear):
+                following = modules[index + 1] if index + 1 < len(modules) else None
+                activation = {torch.nn.Tanh: "tanh", torch.nn.ReLU: "relu"}.get(type(following), "")
+                if following is not None and not activation:
+                    raise ValueError(f"batch_invariant: unsupported activation {type(following).__name__}")
+                layers.append((_weights(module), _bias(module), activation))
+        layers.append((_weights(head), _bias(head), output))
+        exact = SB3Policy(self.model, self.frame_stack, self.observation_scale, self.name)
+        exact.observes = self.observes
+        exact._layers = layers
+        return exact
+
+    def _numpy_action(self, stacked: np.ndarray) -> np.ndarray:
+        assert self._layers is not None
+        values = np.asarray(stacked, dtype=np.float64)
+        for weights, bias, activation in self._layers:
+            values = values @ weights + bias
+            if activation == "tanh":
+                values = np.tanh(values)
+            elif activation == "relu":
+                values = np.maximum(values, 0.0)
+            elif activation == "clip":
+                values = np.clip(values, -1.0, 1.0)
+        return values
+
+
+def _weights(module: Any) -> np.ndarray:
+    return module.weight.detach().cpu().numpy().astype(np.float64).T.copy()
+
+
+def _bias(module: Any) -> np.ndarray:
+    return module.bias.detach().cpu().numpy().astype(np.float64)

@@ -62,7 +62,7 @@ def _parser() -> argparse.ArgumentParser:
 
     view = commands.add_parser("view", help="record controllers on one scenario to rerun (.rrd file or a viewer)")
     view.add_argument("--preset", default="fig15", help="scenario preset (default fig15: gyro + sloshing, moderate)")
-    view.add_argument("--controllers", nargs="+", default=["pd", "rl"], choices=["pd", "filtered_pd", "lqg", "rl"])
+    view.add_argument("--controllers", nargs="+", default=["pd", "rl"], choices=["pd", "filtered_pd", "lqg", "rl", "rl_sac"])
     view.add_argument("--out", type=Path, default=Path("results/view.rrd"), help="recording file (default results/view.rrd)")
     view.add_argument("--spawn", action="store_true", help="open a rerun viewer instead of writing a file")
     view.add_argument("--seed", type=int, default=0)
@@ -74,7 +74,7 @@ def _parser() -> argparse.ArgumentParser:
     mc.add_argument(
         "--controller",
         nargs="+",
-        choices=["pd", "filtered_pd", "lqg", "rl"],
+        choices=["pd", "filtered_pd", "lqg", "rl", "rl_sac"],
         help="one campaign each (required; one with --replay)",
     )
     mc.add_argument(
