@@ -459,18 +459,27 @@ def plot_histograms(campaign: Campaign, flights: dict[str, np.ndarray], summary:
     import matplotlib.pyplot as plt
 
     good = flights["success"]
+    plant = make_config(**campaign.scenario()).plant
+    limit_deg = plant.max_deflection_deg if plant.max_deflection_deg is not None else _vehicle_limit_deg(plant)
     fig, axes = plt.subplots(2, 3, figsize=(13, 7))
     for axis, (key, (label, unit)) in zip(axes.ravel(), METRICS.items(), strict=True):
         values = flights[key][good] if key != "score" else flights[key]
         scale = 1e-3 if unit == "N m" else 1.0
         shown_unit = "kN m" if unit == "N m" else unit
-        axis.hist(values * scale, bins=60, color="tab:blue", alpha=0.8, log=True)
+        positive = values[values > 0]
+        bins: Any = 60
+        if key == "score" and positive.size:  # failures score far above flights: log bins show both
+            bins = np.logspace(np.log10(positive.min()), np.log10(positive.max() * 1.01), 60)
+            axis.set_xscale("log")
+        axis.hist(values * scale, bins=bins, color="tab:blue", alpha=0.8, log=True)
         for p, style in ((99.0, "--"), (99.73, ":")):
             value = summary["percentiles"][key][f"p{p:g}"]
             if value is not None:
                 axis.axvline(value * scale, color="black", linestyle=style, label=f"p{p:g} = {value * scale:.3g}")
+        if key == "peak_eps_deg":
+            axis.axvline(limit_deg, color="tab:red", label=f"swivel limit {limit_deg:g} deg")
         if key == "peak_load_fraction":
-            axis.axvline(1.0, color="tab:red", label="yield")
+            label = f"{label} (yield at 1)"
         axis.set_xlabel(f"{label} ({shown_unit})" if shown_unit != "-" else label)
         axis.set_ylabel("flights")
         axis.legend(fontsize=8)
@@ -484,6 +493,12 @@ def plot_histograms(campaign: Campaign, flights: dict[str, np.ndarray], summary:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _vehicle_limit_deg(plant: Any) -> float:
+    from flexlaunch_env.model.vehicle import load_vehicle
+
+    return math.degrees(load_vehicle(plant.vehicle_file).engine.max_deflection_rad)
 
 
 def report_markdown(summaries: dict[str, dict[str, Any]], command: str, out_dir: Path) -> str:
