@@ -116,7 +116,8 @@ def run_episodes(
     """Fly ``n_episodes`` of one scenario for ``horizon_s`` in one batch (one episode if the case
     is deterministic); episode i uses seed + i. With ``seeds``, one episode per given seed
     instead (``n_episodes`` and ``seed`` unused: a Monte Carlo chunk). ``keep_trace``: record
-    episode 0's time history; ``linear``: the bound controller's linear verdict per model."""
+    every episode's time histories (``TRACED``); ``linear``: the bound controller's linear
+    verdict per model."""
     options = {**scenario, "episode_length_s": horizon_s}
     deterministic = seeds is None and is_deterministic(make_config(**options))  # from the options: no env built to ask
     n = len(seeds) if seeds is not None else (1 if deterministic else n_episodes)
@@ -146,7 +147,7 @@ def run_episodes(
         observation, _, terminated, truncated, info = env.step(action)
         _accumulate(info, alive, sums, peaks, last_outside, dt, step_rad)
         if keep_trace:
-            _record_trace(trace, window, info, alive, step % TRACE_EVERY == TRACE_EVERY - 1)
+            _record_trace(trace, window, info, alive, (step + 1) * dt, step % TRACE_EVERY == TRACE_EVERY - 1)
         ended = terminated & alive
         flying = alive & ~terminated
         clipped = np.clip(np.asarray(action, dtype=np.float64).reshape(n), -1.0, 1.0)
@@ -248,7 +249,12 @@ TRACED = {  # trace key -> (info key, factor): the signals the paper's Figs. 8-1
 
 
 def _record_trace(
-    trace: dict[str, list[np.ndarray]], window: dict[str, np.ndarray], info: dict[str, np.ndarray], alive: np.ndarray, close: bool
+    trace: dict[str, list[np.ndarray]],
+    window: dict[str, np.ndarray],
+    info: dict[str, np.ndarray],
+    alive: np.ndarray,
+    time_s: float,
+    close: bool,
 ) -> None:
     """Every episode's traced signals, one sample per TRACE_EVERY steps, with each window's
     minimum and maximum (so an oscillation faster than the sampling shows as a band, not as
@@ -263,7 +269,7 @@ def _record_trace(
         if close:
             trace[key].append(value)
     if close:
-        trace["time_s"].append(np.asarray(info["time_s"][:1], dtype=float))
+        trace["time_s"].append(np.array([time_s]))  # the batch's clock: an env that ended restarts its own
         for key, value in window.items():
             trace[key].append(np.where(alive, value, math.nan))
         window.clear()

@@ -31,6 +31,14 @@ import numpy as np
 
 from flexlaunch_env.model.layout import EPS_DDOT, THETA, SensedObservation
 
+
+def rows_times(rows: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    """rows @ matrix, each row summed in the same order whatever the number of rows (numpy's
+    einsum loop, not BLAS, whose blocking changes a row's last bits with the batch size): a
+    Monte Carlo flight must not depend on the chunk it flies in."""
+    return np.einsum("ij,j...->i...", rows, matrix, optimize=False)
+
+
 THETA_ERROR, Q_MEAS, THETA_CMD = (
     SensedObservation.THETA_ERROR_RAD,
     SensedObservation.Q_MEAS_RAD_S,
@@ -107,18 +115,19 @@ class LQGController:
         predicted, integral, previous, reference = memory[:, :n], memory[:, n], memory[:, n + 1], memory[:, n + 2]
         theta_cmd = batch[:, THETA_CMD]
         measured = np.column_stack([theta_cmd - batch[:, THETA_ERROR], batch[:, Q_MEAS]])
-        estimate = predicted + (measured - predicted @ gains.output.T) @ gains.filter_gain.T  # current form
+        # Row-wise products (rows_times): a row's result must not depend on the batch (BLAS's does, in the last bits).
+        estimate = predicted + rows_times(measured - rows_times(predicted, gains.output.T), gains.filter_gain.T)  # current form
         # Reference governor: the law tracks a reference that follows theta_cmd at a bounded rate,
         # so a large step does not saturate the actuator for long (an unstable airframe is lost so).
         reference = reference + np.clip(theta_cmd - reference, -gains.max_reference_step_rad, gains.max_reference_step_rad)
         error_state = estimate.copy()
         error_state[:, THETA] -= reference
-        wanted = -(error_state @ gains.state_gain + gains.integral_gain * integral + gains.previous_gain * previous)
+        wanted = -(rows_times(error_state, gains.state_gain) + gains.integral_gain * integral + gains.previous_gain * previous)
         sent = np.clip(wanted, previous - gains.max_step_rad, previous + gains.max_step_rad)
         sent = np.clip(sent, -gains.max_deflection_rad, gains.max_deflection_rad)
         limited = np.abs(sent - wanted) > 1e-12 * gains.max_deflection_rad
         integral = np.where(limited, integral, integral + gains.dt_s * (reference - estimate[:, THETA]))
-        memory = np.column_stack([estimate @ gains.phi.T + sent[:, None] * gains.gamma_u, integral, sent, reference])
+        memory = np.column_stack([rows_times(estimate, gains.phi.T) + sent[:, None] * gains.gamma_u, integral, sent, reference])
         action = (sent / gains.max_deflection_rad).astype(np.float32)[:, None]
         return (action[0] if obs.ndim == 1 else action), memory
 

@@ -6,7 +6,7 @@ log2-uniform), its seed the env's random stream (the Dryden turbulence, the sens
 random command where the scenario has one). Flight i of a campaign with seed s:
 - seed: ``SeedSequence(s, spawn_key=(FLIGHT_KEY, i))``'s first 63 bits;
 - model: ``model_of(i) = i * M // N`` of M distinct models (M = ``models``: N, or at most
-  DEFAULT_MAX_MODELS by default, since building a model costs about 50 ms against about 1 ms of
+  DEFAULT_MAX_MODELS by default, since building a model costs about 10 ms against 1-2 ms of
   flight), model k drawn from ``default_rng(SeedSequence(s, spawn_key=(MODEL_KEY, k)))``.
 Both depend on (s, i) alone, never on the chunking: each chunk is one batch of the native
 vector env whose pool is the nominal model (member 0, which model-based controllers are
@@ -109,9 +109,13 @@ class Campaign:
         reserved = sorted(set(self.options) & set(RESERVED_OPTIONS))
         if reserved:
             raise ValueError(f"option(s) {reserved} are set by the campaign (--dispersion, --models, --horizon-s)")
+        if not isinstance(self.horizon_s, int | float) or isinstance(self.horizon_s, bool) or not self.horizon_s > 0:
+            raise ValueError(f"--horizon-s must be a positive number of seconds, got {self.horizon_s!r}")
         if self.controller not in ("rl", "rl_sac") and self.policy is not None:
             raise ValueError("--policy is for --controller rl or rl_sac")
-        make_config(**self.scenario())  # every option valid (and the preset known) before any work
+        if self.policy is not None:
+            object.__setattr__(self, "policy", str(Path(self.policy).resolve()))  # the same file from any folder
+        make_config(**self.scenario(), episode_length_s=self.horizon_s)  # every option valid before any work
 
     # ------------------------------------------------------------------ flights
     @property
@@ -184,8 +188,22 @@ class Campaign:
         del spec["chunk_flights"]
         return spec
 
+    def policy_file(self) -> Path | None:
+        """The policy a trained controller flies (the shipped one unless ``policy`` names one)."""
+        from baselines.runner import SHIPPED_POLICIES
+
+        if self.controller not in SHIPPED_POLICIES:
+            return None
+        return Path(self.policy) if self.policy is not None else SHIPPED_POLICIES[self.controller]
+
     def fingerprint(self) -> str:
-        return hashlib.sha256(json.dumps(self.spec(), sort_keys=True, default=str).encode()).hexdigest()[:16]
+        """The spec's hash, the policy file's content included (a policy shipped later, or another
+        file at the same path, is another campaign)."""
+        identity = self.spec()
+        policy = self.policy_file()
+        if policy is not None and policy.is_file():
+            identity["policy_sha256"] = hashlib.sha256(policy.read_bytes()).hexdigest()
+        return hashlib.sha256(json.dumps(identity, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
 def _spawned_seed(seed: int, key: int, index: int) -> int:
@@ -227,13 +245,14 @@ def run_campaign(
     ray_address: str | None = None,
     resume: bool = False,
     progress: bool = True,
+    counts: dict[str, int] | None = None,
 ) -> dict[str, np.ndarray]:
     """Fly every chunk not yet written to ``out_dir/chunks`` and return all flights in order.
 
     Each finished chunk is written at once (atomically: a temporary file renamed), so an
     interrupted campaign resumes (``resume``) losing no finished chunk. A folder holding
     another campaign's chunks is refused."""
-    from baselines.campaign import check_ray_address, check_workers, run_tasks
+    from baselines.campaign import check_ray_address, check_workers, run_tasks, uses_ray
 
     check_workers(workers)
     check_ray_address(ray_address)
@@ -246,13 +265,20 @@ def run_campaign(
             raise ValueError(f"{out_dir} already holds a campaign: pass --resume to continue it, or choose another --out")
         if written.get("fingerprint") != spec["fingerprint"] or written.get("chunk_flights") != campaign.chunk_flights:
             raise ValueError(f"{out_dir} holds another campaign ({spec_path}): --resume needs the same arguments")
-    elif resume and chunk_dir.is_dir() and any(chunk_dir.iterdir()):
+    elif chunk_dir.is_dir() and any(path.suffix == ".npz" and not path.name.startswith(".") for path in chunk_dir.iterdir()):
         raise ValueError(f"{out_dir} has chunks but no campaign.json: cannot tell which campaign they belong to")
+    if uses_ray(workers, ray_address):
+        try:
+            import ray  # noqa: F401
+        except ModuleNotFoundError:
+            raise ValueError("Ray is not installed: pip install -e '.[dist]', or run in this process with --workers 1") from None
     chunk_dir.mkdir(parents=True, exist_ok=True)
     _atomic_write_text(spec_path, json.dumps(spec, indent=2, default=str) + "\n")
     chunks = campaign.chunks()
     todo = [index for index, _ in enumerate(chunks) if not _chunk_path(chunk_dir, index).is_file()]
     bar = _progress_bar(len(chunks), len(chunks) - len(todo), campaign.samples, progress)
+    if counts is not None:  # the flights this run flies itself (a resumed run reads the others back)
+        counts["flown"] = sum(chunks[index][1] - chunks[index][0] for index in todo)
 
     def write(position: int, result: dict[str, np.ndarray]) -> None:
         _atomic_save(_chunk_path(chunk_dir, todo[position]), result)
@@ -278,7 +304,8 @@ def _chunk_path(chunk_dir: Path, index: int) -> Path:
 
 def _atomic_save(path: Path, arrays: dict[str, np.ndarray]) -> None:
     temporary = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
-    np.savez(temporary, allow_pickle=False, **arrays)
+    save: Any = np.savez  # numeric arrays only: no pickles
+    save(temporary, **arrays)
     os.replace(temporary, path)
 
 
@@ -349,8 +376,13 @@ def dispersion_table(campaign: Campaign) -> dict[str, Any]:
 
 
 def summarise_campaign(
-    campaign: Campaign, flights: dict[str, np.ndarray], confidence: float = DEFAULT_CONFIDENCE, wall_time_s: float | None = None
+    campaign: Campaign,
+    flights: dict[str, np.ndarray],
+    confidence: float = DEFAULT_CONFIDENCE,
+    wall_time_s: float | None = None,
+    flown: int | None = None,
 ) -> dict[str, Any]:
+    """``flown``: the flights this run flew in ``wall_time_s`` (a resumed run read the rest back)."""
     n = int(flights["success"].size)
     k = int(flights["success"].sum())
     failed_models = np.unique(flights["model"][~flights["success"]])
@@ -377,7 +409,8 @@ def summarise_campaign(
     }
     if wall_time_s is not None:
         summary["wall_time_s"] = wall_time_s
-        summary["flights_per_s"] = n / wall_time_s
+        summary["flights_flown_this_run"] = n if flown is None else flown
+        summary["flights_per_s"] = summary["flights_flown_this_run"] / wall_time_s
     good = flights["success"]
     for key, (label, unit) in METRICS.items():
         values = flights[key][good] if key != "score" else flights[key]
@@ -583,8 +616,9 @@ def run_montecarlo_command(
             flush=True,
         )
         start = time.perf_counter()
-        flights = run_campaign(campaign, out_dir / campaign.controller, workers, ray_address, resume, progress)
-        summary = summarise_campaign(campaign, flights, confidence, time.perf_counter() - start)
+        counts: dict[str, int] = {}
+        flights = run_campaign(campaign, out_dir / campaign.controller, workers, ray_address, resume, progress, counts)
+        summary = summarise_campaign(campaign, flights, confidence, time.perf_counter() - start, counts["flown"])
         plot_histograms(campaign, flights, summary, out_dir / f"histograms_{campaign.controller}.png")
         summaries[campaign.controller] = summary
         print(
@@ -593,6 +627,7 @@ def run_montecarlo_command(
             flush=True,
         )
     json_path = json_path if json_path is not None else out_dir / "montecarlo.json"
+    json_path.parent.mkdir(parents=True, exist_ok=True)
     _atomic_write_text(json_path, json.dumps(summaries, indent=2, default=str) + "\n")
     _atomic_write_text(out_dir / "montecarlo.md", report_markdown(summaries, command, out_dir))
     print(f"wrote {out_dir / 'montecarlo.md'}, {json_path} and the histograms in {out_dir}")

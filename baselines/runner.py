@@ -95,8 +95,9 @@ def run_benchmark_command(
     if (rerun_case_names is not None or rerun_episodes is not None) and rerun_path is None:
         raise ValueError("--rerun-cases and --rerun-episodes choose what --rerun FILE records: give --rerun")
     recorded = rerun_cases(rerun_case_names)
-    if rerun_episodes is not None and (not rerun_episodes or min(rerun_episodes) < 0):
-        raise ValueError(f"--rerun-episodes must be episode indices >= 0, got {rerun_episodes}")
+    flown = episodes if episodes is not None else (QUICK_EPISODES if quick else DEFAULT_EPISODES)
+    if rerun_episodes is not None and (not rerun_episodes or min(rerun_episodes) < 0 or max(rerun_episodes) >= flown):
+        raise ValueError(f"--rerun-episodes must be episodes the benchmark flies, in [0, {flown}), got {rerun_episodes}")
     if workers is None and ray_address is None:
         workers = 1
     names = SPLITS if split_name == "all" else (split_name,)

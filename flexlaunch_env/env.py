@@ -272,6 +272,7 @@ class FlexLaunchVectorEnv(VectorEnv):
         if seed is None:
             seeds: list[int | None] = [None] * self.num_envs
         elif isinstance(seed, numbers.Integral) and not isinstance(seed, bool):
+            _seed_value(seed)  # non-negative
             seeds = [int(seed) + i for i in range(self.num_envs)]
             self._np_random, self._np_random_seed = gym.utils.seeding.np_random(int(seed))  # as VectorEnv.reset
         elif isinstance(seed, list | tuple | np.ndarray):

@@ -161,3 +161,21 @@ def test_the_bootstrap_over_seeds_resamples_seeds_within_each_case(monkeypatch):
     assert len(resamples) == 50
     for matrix in resamples:
         assert set(matrix[:, 0]) <= set(scores["a"]) and set(matrix[:, 1]) <= set(scores["b"])
+
+
+def test_the_trace_clock_runs_on_when_episode_0_ends_first():
+    """Protects the figures' time axis: when episode 0 diverges while the others fly on, the
+    autoreset restarts its own clock, and the traces' time must not follow it."""
+
+    class FirstHolds(PDController):
+        def predict(self, observation, state=None, episode_start=None, deterministic=True):
+            action, state = super().predict(observation, state, episode_start, deterministic)
+            action = np.array(action, copy=True)
+            action[0] = 0.0  # env 0 never moves its engine: the unstable airframe diverges
+            return action, state
+
+    batch = run_episodes(FirstHolds(), {"preset": "fig8"}, 3, seed=0, horizon_s=20.0)
+    assert batch.failure[0] == "diverged" and batch.success[1:].all()
+    time_s = batch.trace["time_s"][:, 0]
+    assert np.all(np.diff(time_s) > 0) and time_s[-1] == pytest.approx(20.0)
+    assert np.isnan(batch.trace["theta_deg"][-1, 0]) and np.isfinite(batch.trace["theta_deg"][-1, 1:]).all()

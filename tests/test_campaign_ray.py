@@ -95,9 +95,10 @@ def test_a_killed_worker_has_its_task_retried(local_ray, tmp_path):
     while killed is None and runner.is_alive() and time.monotonic() < deadline:
         workers = _task_workers()
         if workers:
-            time.sleep(0.3)  # inside the task
-            os.kill(workers[0], signal.SIGKILL)
-            killed = workers[0]
+            time.sleep(0.3)  # inside the task (a chunk of 4 flights of 20 s takes longer)
+            if workers[0] in _task_workers():  # still running a task: killed mid-task
+                os.kill(workers[0], signal.SIGKILL)
+                killed = workers[0]
         time.sleep(0.05)
     runner.join(timeout=300.0)
     assert killed is not None, "no worker was seen running a task"

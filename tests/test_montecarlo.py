@@ -57,6 +57,14 @@ def test_a_flight_replays_in_a_single_gym_env():
     assert again.metrics["peak_load_fraction"][0] == flights["peak_load_fraction"][6]
     single = montecarlo.replay_flight(campaign, 6)  # gym.make("FlexLaunch-v2", **options), reset(seed=seed)
     assert single["termination"] == "completed" and single["time_s"] == pytest.approx(3.0)
+    trained = Campaign("rl", samples=8, horizon_s=3.0, models=8, options={"turbulence": "severe"})
+    flown = montecarlo.run_chunk((trained, 0, 8))  # eight flights in one batch
+    from baselines.runner import controller_by_key
+
+    policy = controller_by_key("rl").batch_invariant()
+    replay = trained.replay_options(5)
+    alone = run_episodes(policy, replay["options"], 1, 0, 3.0, seeds=[replay["seed"]], keep_trace=False, linear=False)
+    assert alone.score[0] == flown["score"][5]  # a batch of one flies flight 5 as the batch of eight did
     with pytest.raises(ValueError, match=r"not in this campaign's \[0, 8\)"):
         campaign.replay_options(8)
 
@@ -119,10 +127,14 @@ def test_resume_keeps_finished_chunks_and_refuses_another_campaign(tmp_path, mon
         run_campaign(campaign, tmp_path, workers=1, progress=False)
     with pytest.raises(ValueError, match="another campaign"):
         run_campaign(Campaign("pd", chunk_flights=3, seed=4, **SMALL), tmp_path, workers=1, resume=True, progress=False)
-    resumed = run_campaign(campaign, tmp_path, workers=1, resume=True, progress=False)
-    assert flown == [6, 9]  # only the chunks not written before
+    counts: dict[str, int] = {}
+    resumed = run_campaign(campaign, tmp_path, workers=1, resume=True, progress=False, counts=counts)
+    assert flown == [6, 9] and counts == {"flown": 6}  # only the chunks not written before
     whole = run_campaign(campaign, tmp_path / "whole", workers=1, progress=False)
     assert _equal(resumed, whole)
+    (tmp_path / "whole" / "campaign.json").unlink()  # chunks nobody can place: refused, not reused
+    with pytest.raises(ValueError, match=r"has chunks but no campaign\.json"):
+        run_campaign(campaign, tmp_path / "whole", workers=1, progress=False)
 
 
 @pytest.mark.parametrize(
@@ -137,6 +149,7 @@ def test_resume_keeps_finished_chunks_and_refuses_another_campaign(tmp_path, mon
         (["--controller", "pd", "--samples", "10", "--ray-address", "127.0.0.1:1"], "no Ray cluster reachable"),
         (["--controller", "pd", "--samples", "10", "--policy", "x.zip"], "--policy is for --controller rl"),
         (["--samples", "10"], "controller None"),
+        (["--controller", "pd", "--samples", "10", "--horizon-s", "0"], "--horizon-s must be a positive number"),
         (["--controller", "pd", "pd", "--samples", "10"], "names one twice"),
         (["--controller", "pd", "--samples", "10", "--confidence", "1.5"], r"--confidence must lie in \(0, 1\)"),
     ],

@@ -104,9 +104,11 @@ class SB3Policy:
 
     def _numpy_action(self, stacked: np.ndarray) -> np.ndarray:
         assert self._layers is not None
+        from baselines.lqg import rows_times
+
         values = np.asarray(stacked, dtype=np.float64)
         for weights, bias, activation in self._layers:
-            values = values @ weights + bias
+            values = rows_times(values, weights) + bias  # row by row the same whatever the batch (not BLAS)
             if activation == "tanh":
                 values = np.tanh(values)
             elif activation == "relu":

@@ -280,6 +280,7 @@ def train_seeds(
     resume: bool = False,
     workers: int | None = None,
     ray_address: str | None = None,
+    progress: bool = True,
 ) -> list[dict[str, Any]]:
     """Train one run per seed into ``out_parent/ALGO_seedN``, each a task of ``campaign.run_tasks``
     (Ray, one CPU and one torch thread each; ``workers=1``: one after another in this process).
@@ -296,7 +297,7 @@ def train_seeds(
     one_thread = uses_ray(workers, ray_address)
     payloads = [(algo, config_path, seed, out_parent / f"{algo}_seed{seed}", timesteps, resume, one_thread) for seed in seeds]
     done: dict[int, dict[str, Any]] = {}
-    with tqdm(total=len(seeds), desc=f"{algo} seeds", unit="run") as bar:
+    with tqdm(total=len(seeds), desc=f"{algo} seeds", unit="run", disable=not progress) as bar:
         run_tasks(train_seed, payloads, done.__setitem__, workers, ray_address, progress=bar.update)
     return [done[index] for index in range(len(seeds))]
 

@@ -36,6 +36,14 @@ FLEX_EPS_MARGINS = {
     "phase_margin_deg": -84.1,
     "phase_frequency_rad_s": 3.51,
 }
+# Section VI, with one bending mode: the bending mode's "margins" (the paper gives margins of
+# each closed-loop response theta_cmd -> x, Figs. 6-7's text).
+FLEX_ETA_MARGINS = {
+    "gain_margin_db": -5.6,
+    "gain_frequency_rad_s": 0.53,
+    "phase_margin_deg": 71.7,
+    "phase_frequency_rad_s": 0.064,
+}
 ONE_MODE = {"omega_rad_s": 42.2, "zeta_undamped": -6.63e-4, "zeta_damped": 1.44e-2, "rigid_omega_rad_s": 5.1, "rigid_zeta": 0.76}
 PD_FLEX_ZETA_UNDAMPED = (-6.50e-4, -1.50e-3, -3.73e-4, -5.84e-4)  # Section VI, 4 modes, zeta_s = 0
 PD_FLEX_ZETA_DAMPED = (1.44e-2, 1.35e-2, 1.46e-2, 1.44e-2)  # Section VI, 4 modes, zeta_s = 0.015

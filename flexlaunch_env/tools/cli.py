@@ -173,7 +173,9 @@ def _train(args: argparse.Namespace) -> int:
         seeds = parse_seeds(args.seeds)
         out = args.out if args.out is not None else Path("results/train")
         print(f"training {args.algo.upper()} seeds {seeds} from {args.config} -> {out}/{args.algo}_seedN", flush=True)
-        runs = train_seeds(args.algo, args.config, seeds, out, args.timesteps, args.resume, args.workers, args.ray_address)
+        runs = train_seeds(
+            args.algo, args.config, seeds, out, args.timesteps, args.resume, args.workers, args.ray_address, not args.no_progress
+        )
         for metadata in runs:
             print(f"seed {metadata['seed']}: done in {metadata['wall_time_s']:.0f} s")
         return 0
@@ -242,6 +244,8 @@ def _montecarlo(args: argparse.Namespace) -> int:
 
         if len(campaigns) != 1:
             raise ValueError("--scaling measures one controller's campaign: give one --controller")
+        if args.ray_address is not None or args.resume:
+            raise ValueError("--scaling measures a local Ray against this process: it takes no --ray-address or --resume")
         measured = measure_scaling(campaigns[0], args.scaling, args.workers or 2)
         print(f"ratio {measured['ratio_min']:.2f}-{measured['ratio_max']:.2f} over {args.scaling} rounds")
         if args.json is not None:

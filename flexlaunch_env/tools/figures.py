@@ -140,10 +140,13 @@ DISPLAY_NAMES = {"alpha_rad": "alpha", "theta_rad": "theta", "eps_rad": "eps_T",
 
 
 def closed_loop_margins(model: LinearModel, output: str) -> tuple[float, float, float, float]:
-    """python-control's margins of the closed-loop transfer theta_cmd -> ``output`` under PD,
-    read as a loop transfer (gain margin dB, its frequency, phase margin deg, its frequency):
-    the reading whose crossover frequencies match the paper's Section VI values (0.53 rad/s for
-    eps_T and eta_1 with one bending mode, about 9.5 rad/s for the attitude)."""
+    """python-control's ``stability_margins`` of the closed-loop transfer theta_cmd -> ``output``
+    under PD, read as if it were a loop transfer (gain margin dB, its frequency, phase margin deg,
+    its frequency). These are not stability margins of the loop (``analysis.loop_margins`` gives
+    those, broken at the actuator input); they are the paper's apparent reading in Section VI
+    (its Figs. 6-7 text quotes "margins" of each response), shown beside its numbers: with one
+    bending mode the crossover frequencies match (0.53 against the paper's 0.527 rad/s for eps_T,
+    0.53 for eta_1), the gains do not, so the paper's normalisation of each transfer is unknown."""
     import control
 
     A = closed_loop_matrix(model, KP, KD)
@@ -177,7 +180,9 @@ def _bode(model: LinearModel, outputs: list[str], title: str, path: Path, paper_
     gain.axhline(0.0, color="k", linewidth=0.5)
     gain.set_ylabel("gain (dB)")
     phase.set_ylabel("phase (deg, wrapped)")
-    phase.set_xlabel("frequency (rad/s); dotted: each output's margin frequencies")
+    phase.set_xlabel(
+        "frequency (rad/s); dotted: each response's crossovers ('margins' of the closed-loop transfer, the paper's reading)"
+    )
     gain.legend(fontsize=8, loc="lower left")
     gain.set_title(title)
     fig.tight_layout()
@@ -199,11 +204,11 @@ def fig6_bode_rigid(vehicle: Vehicle, out_dir: Path) -> Path:
 def fig7_bode_flexible(vehicle: Vehicle, out_dir: Path) -> Path:
     model = build_linear_model(ModelConfig(n_bending_modes=1), vehicle)
     title = "Fig. 7: closed loop with bending mode 1 (zeta_s = 0.015)"
-    eps = paper.FLEX_EPS_MARGINS
+    eps, eta = paper.FLEX_EPS_MARGINS, paper.FLEX_ETA_MARGINS
     notes = {
-        "eps_rad": f"Gm {eps['gain_margin_db']} dB at {eps['gain_frequency_rad_s']} rad/s,"
-        f" Pm {eps['phase_margin_deg']} deg at {eps['phase_frequency_rad_s']} rad/s",
-        "eta_bending_1": "Gm -5.6 dB at 0.53 rad/s, Pm 71.7 deg at 0.064 rad/s",
+        name: f"Gm {item['gain_margin_db']} dB at {item['gain_frequency_rad_s']} rad/s,"
+        f" Pm {item['phase_margin_deg']} deg at {item['phase_frequency_rad_s']} rad/s"
+        for name, item in (("eps_rad", eps), ("eta_bending_1", eta))
     }
     outputs = ["alpha_rad", "theta_rad", "eps_rad", "eta_bending_1"]
     return _bode(model, outputs, title, out_dir / "fig7_bode_flexible.png", notes)

@@ -22,6 +22,7 @@ display, open a recording in the browser: ``rerun --web-viewer FILE.rrd``. Needs
 from __future__ import annotations
 
 import math
+import numbers
 from pathlib import Path
 from typing import Any
 
@@ -402,7 +403,10 @@ class VectorRerunRecorder(gym.vector.VectorWrapper):
     def reset(self, *, seed: Any = None, options: Any = None) -> tuple[Any, dict[str, Any]]:
         observation, info = self.env.reset(seed=seed, options=options)
         for row, log in self.logs.items():
-            row_seed = seed + row if isinstance(seed, int) else (seed[row] if isinstance(seed, list | tuple) else None)
+            if isinstance(seed, numbers.Integral):
+                row_seed: Any = int(seed) + row  # as the vector env seeds its sub-envs
+            else:
+                row_seed = seed[row] if isinstance(seed, list | tuple | np.ndarray) else None
             log.start(row_seed)
             log.frame(0.0)
             self._steps[row], self._ended[row] = 0, False
