@@ -641,6 +641,8 @@ def write_outputs(results: dict[str, Any], out_dir: Path, json_path: Path | None
     from baselines import benchmark_plots
 
     out_dir.mkdir(parents=True, exist_ok=True)
+    shown = set(benchmark_plots.shown_controllers(results))  # the figures' controllers: the only traces kept
+    results = {**results, "traces": {case: {c: t for c, t in by.items() if c in shown} for case, by in results["traces"].items()}}
     (out_dir / "benchmark.md").write_text(markdown_table(results))
     json_file = json_path if json_path is not None else out_dir / "benchmark.json"
     json_file.parent.mkdir(parents=True, exist_ok=True)
