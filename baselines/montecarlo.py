@@ -446,7 +446,7 @@ def replay_flight(campaign: Campaign, flight: int, rerun_path: Path | None = Non
     import gymnasium as gym
 
     from baselines.runner import controller_by_key
-    from flexlaunch_env.env import bind_controller
+    from flexlaunch_env.env import fly_episode
 
     replay = campaign.replay_options(flight)
     controller = controller_by_key(campaign.controller, Path(campaign.policy) if campaign.policy else None)
@@ -463,15 +463,7 @@ def replay_flight(campaign: Campaign, flight: int, rerun_path: Path | None = Non
         rerun_path.parent.mkdir(parents=True, exist_ok=True)
         recording.save(rerun_path)
         env = RerunRecorder(env, recording=recording, prefix=f"flight_{flight}/{entity_name(controller.name)}")
-    controller = bind_controller(controller, env)
-    observation, _ = env.reset(seed=replay["seed"])
-    state, start = None, np.array([True])
-    terminated = truncated = False
-    info: dict[str, Any] = {}
-    while not (terminated or truncated):
-        action, state = controller.predict(observation, state, start)
-        start = np.array([False])
-        observation, _, terminated, truncated, info = env.step(action)
+    info = fly_episode(controller, env, replay["seed"])
     env.close()
     if rerun_path is not None:
         recording.flush()

@@ -311,6 +311,21 @@ def _seed_value(value: Any) -> int:
     return int(value)
 
 
+def fly_episode(controller: Any, env: Any, seed: int | None) -> dict[str, Any]:
+    """One episode of a single env under ``controller`` (bound to it first), reset with ``seed``;
+    returns the last step's info."""
+    controller = bind_controller(controller, env)
+    observation, _ = env.reset(seed=seed)
+    state, start = None, np.array([True])
+    terminated = truncated = False
+    info: dict[str, Any] = {}
+    while not (terminated or truncated):
+        action, state = controller.predict(observation, state, start)
+        start = np.array([False])
+        observation, _, terminated, truncated, info = env.step(action)
+    return info
+
+
 def bind_controller(controller: Any, env: Any) -> Any:
     """``controller.for_env(env)`` where the controller has one (PD laws take the env's action
     scale and control period from ``env.unwrapped.control_settings``), else the controller as is

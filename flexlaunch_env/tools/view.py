@@ -56,7 +56,7 @@ def record_episode(
     **options: Any,
 ) -> dict[str, float]:
     """Fly one episode of ``controller`` under ``options`` and record it under ``prefix``."""
-    from flexlaunch_env.env import bind_controller
+    from flexlaunch_env.env import fly_episode
     from flexlaunch_env.tools.rerun_recorder import PALETTE, RerunRecorder
 
     env = RerunRecorder(
@@ -68,15 +68,7 @@ def record_episode(
         static_prefix=static_prefix,
         properties=controller_properties(controller),
     )
-    controller = bind_controller(controller, env)
-    observation, _ = env.reset(seed=seed)
-    state, start = None, np.array([True])
-    terminated = truncated = False
-    info: dict[str, float] = {}
-    while not (terminated or truncated):
-        action, state = controller.predict(observation, state, start)
-        start = np.array([False])
-        observation, _, terminated, truncated, info = env.step(action)
+    info = fly_episode(controller, env, seed)
     env.close()
     return info
 
