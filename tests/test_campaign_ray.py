@@ -76,14 +76,14 @@ def _task_workers() -> list[int]:
 def test_a_killed_worker_has_its_task_retried(local_ray, tmp_path):
     """Protects fault tolerance: SIGKILL one worker while it flies a chunk; Ray re-runs the
     task, and the campaign holds every flight exactly once, equal to the serial run."""
-    common = {"samples": 16, "horizon_s": 20.0, "models": 2}
-    serial = run_campaign(Campaign("pd", chunk_flights=16, **common), tmp_path / "serial", workers=1, progress=False)
+    common = {"samples": 24, "horizon_s": 60.0, "models": 2}  # 8 chunks of 3 flights, about a second each
+    serial = run_campaign(Campaign("pd", chunk_flights=24, **common), tmp_path / "serial", workers=1, progress=False)
     outcome: dict[str, object] = {}
 
     def campaign() -> None:
         try:
             outcome["flights"] = run_campaign(
-                Campaign("pd", chunk_flights=4, **common), tmp_path / "ray", workers=2, progress=False
+                Campaign("pd", chunk_flights=3, **common), tmp_path / "ray", workers=2, progress=False
             )
         except BaseException as error:  # reported below
             outcome["error"] = error
@@ -95,7 +95,7 @@ def test_a_killed_worker_has_its_task_retried(local_ray, tmp_path):
     while killed is None and runner.is_alive() and time.monotonic() < deadline:
         workers = _task_workers()
         if workers:
-            time.sleep(0.3)  # inside the task (a chunk of 4 flights of 20 s takes longer)
+            time.sleep(0.1)  # inside the task (a chunk takes about a second)
             if workers[0] in _task_workers():  # still running a task: killed mid-task
                 os.kill(workers[0], signal.SIGKILL)
                 killed = workers[0]
@@ -105,7 +105,7 @@ def test_a_killed_worker_has_its_task_retried(local_ray, tmp_path):
     assert "error" not in outcome, outcome.get("error")
     flights = outcome["flights"]
     assert isinstance(flights, dict)
-    assert flights["flight"].tolist() == list(range(16))
+    assert flights["flight"].tolist() == list(range(24))
     assert _equal(serial, flights)
 
 
