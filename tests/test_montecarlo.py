@@ -256,10 +256,12 @@ def test_the_command_writes_the_report_and_replays_a_flight(tmp_path, capsys):
 def test_a_batch_invariant_policy_acts_as_the_trained_one(key):
     """Protects SB3Policy.batch_invariant: its float64 actions equal SB3's predict to float32
     round-off, and a row's action does not depend on the other rows of the batch."""
-    from baselines.runner import controller_by_key
+    from baselines.runner import SHIPPED_POLICIES
+    from training.policy import SB3Policy
 
-    policy = controller_by_key(key)
+    policy = SB3Policy.load(SHIPPED_POLICIES[key])  # SB3's torch predict
     exact = policy.batch_invariant()
+    assert policy._layers is None and exact._layers is not None
     rng = np.random.default_rng(3)
     observations = rng.normal(scale=0.05, size=(7, 4)).astype(np.float32)
     expected, _ = policy.predict(observations)
