@@ -251,8 +251,9 @@ class FlexLaunchVectorEnv(VectorEnv):
         self.config: EnvConfig = make_config(preset, **options)
         self.num_envs = num_envs
         self.core: LauncherCore = LauncherCore(self.config, num_envs)
-        self._all_envs: np.ndarray = np.ones(num_envs, dtype=bool)  # the info masks of keys every env has (Gymnasium's "_key")
-        self._all_envs.flags.writeable = False
+        every_env = np.ones(num_envs, dtype=bool)  # the info mask of a key every env has (Gymnasium's "_key")
+        every_env.flags.writeable = False
+        self._signal_masks: dict[str, np.ndarray] = {f"_{name}": every_env for name in SIGNAL_NAMES}
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         bound = self.core.observation_bounds()
         self.single_observation_space = spaces.Box(-bound, bound, dtype=np.float32)
@@ -295,8 +296,7 @@ class FlexLaunchVectorEnv(VectorEnv):
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         result = self.core.step(validate_actions(actions, self.num_envs), self._autoreset)  # resets in the step
         observation, reward, terminated, truncated = result.observation, result.reward, result.terminated, result.truncated
-        signals = result.signal_dict()
-        info: dict[str, Any] = {**signals, **{f"_{key}": self._all_envs for key in signals}}  # Gymnasium's masks
+        info: dict[str, Any] = {**result.signal_dict(), **self._signal_masks}  # Gymnasium's "_key" masks
         if terminated.any():  # the reset rows carry no flag, hence no label
             codes = terminated.view(np.int8) + result.broke_up.view(np.int8)  # 0, 1 diverged, 2 break-up
             info["termination"] = TERMINATION_LABELS.take(codes)
