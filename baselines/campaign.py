@@ -64,6 +64,15 @@ def start_local_ray(cpus: int | None) -> None:
     ray.init(num_cpus=cpus or os.cpu_count(), include_dashboard=False, log_to_driver=False)
 
 
+def require_ray() -> Any:
+    """The ray module, or a clear error naming the extra that installs it."""
+    try:
+        import ray
+    except ModuleNotFoundError:
+        raise ValueError("Ray is not installed: pip install -e '.[dist]', or run in this process with --workers 1") from None
+    return ray
+
+
 def uses_ray(workers: int | None, ray_address: str | None) -> bool:
     return ray_address is not None or workers != 1
 
@@ -103,11 +112,7 @@ def run_tasks(
             if progress is not None:
                 progress(1)
         return
-    try:
-        import ray
-    except ModuleNotFoundError:
-        raise ValueError("Ray is not installed: pip install -e '.[dist]', or run in this process with --workers 1") from None
-
+    ray = require_ray()
     check_ray_address(ray_address)
     started_here = not ray.is_initialized()
     if started_here:
@@ -136,4 +141,4 @@ def run_tasks(
             ray.shutdown()
 
 
-__all__ = ["MAX_RETRIES", "check_ray_address", "check_workers", "run_tasks", "start_local_ray", "uses_ray"]
+__all__ = ["MAX_RETRIES", "check_ray_address", "check_workers", "require_ray", "run_tasks", "start_local_ray", "uses_ray"]

@@ -218,8 +218,6 @@ def run_chunk(task: tuple[Campaign, int, int]) -> dict[str, np.ndarray]:
 
     campaign, lo, hi = task
     controller = controller_by_key(campaign.controller, Path(campaign.policy) if campaign.policy else None)
-    if hasattr(controller, "batch_invariant"):  # a trained policy: float64, so a flight does not depend on its chunk
-        controller = controller.batch_invariant()
     options, seeds = campaign.chunk_options(lo, hi)
     options["threads"] = 1  # a task holds one CPU (the results do not depend on the thread count)
     with one_blas_thread():  # the controller's small products too (a 1024 x 30 by 30 x 30 product each step)
@@ -252,7 +250,7 @@ def run_campaign(
     Each finished chunk is written at once (atomically: a temporary file renamed), so an
     interrupted campaign resumes (``resume``) losing no finished chunk. A folder holding
     another campaign's chunks is refused."""
-    from baselines.campaign import check_ray_address, check_workers, run_tasks, uses_ray
+    from baselines.campaign import check_ray_address, check_workers, require_ray, run_tasks, uses_ray
 
     check_workers(workers)
     check_ray_address(ray_address)
@@ -268,10 +266,7 @@ def run_campaign(
     elif chunk_dir.is_dir() and any(path.suffix == ".npz" and not path.name.startswith(".") for path in chunk_dir.iterdir()):
         raise ValueError(f"{out_dir} has chunks but no campaign.json: cannot tell which campaign they belong to")
     if uses_ray(workers, ray_address):
-        try:
-            import ray  # noqa: F401
-        except ModuleNotFoundError:
-            raise ValueError("Ray is not installed: pip install -e '.[dist]', or run in this process with --workers 1") from None
+        require_ray()  # before anything is written
     chunk_dir.mkdir(parents=True, exist_ok=True)
     _atomic_write_text(spec_path, json.dumps(spec, indent=2, default=str) + "\n")
     chunks = campaign.chunks()
@@ -450,8 +445,6 @@ def replay_flight(campaign: Campaign, flight: int, rerun_path: Path | None = Non
 
     replay = campaign.replay_options(flight)
     controller = controller_by_key(campaign.controller, Path(campaign.policy) if campaign.policy else None)
-    if hasattr(controller, "batch_invariant"):  # as run_chunk flew it
-        controller = controller.batch_invariant()
     env = gym.make("FlexLaunch-v2", **replay["options"])
     if rerun_path is not None:
         import rerun as rr

@@ -20,7 +20,8 @@ DEFAULT_EPISODES, QUICK_EPISODES = 20, 3
 
 def controller_by_key(key: str, policy: Path | None = None) -> Any:
     """'pd', 'filtered_pd', 'lqg', 'rl' (the shipped PPO policy unless ``policy`` is given) or
-    'rl_sac' (the shipped SAC policy unless ``policy`` is given)."""
+    'rl_sac' (the shipped SAC policy unless ``policy`` is given). A trained policy comes in its
+    float64 numpy form (``SB3Policy.batch_invariant``): a row's action does not depend on its batch."""
     if key == "pd":
         return PDController()
     if key == "filtered_pd":
