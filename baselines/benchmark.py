@@ -98,8 +98,7 @@ def is_deterministic(config: Any) -> bool:
 def failure_step_cost(config: Any) -> float:
     """The per-step cost at the divergence bound (pitch error = divergence_deg): what each step
     after a failure scores."""
-    reward = config.task.reward
-    return reward.tracking * (math.radians(config.task.divergence_deg) / reward.error_reference_rad) ** 2
+    return float(config.task.failure_step_cost)
 
 
 def run_episodes(

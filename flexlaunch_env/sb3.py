@@ -74,6 +74,24 @@ class FlexLaunchSB3VecEnv(VecEnv):
         super().__init__(num_envs, observation_space, action_space)
         self._env_generators = [np.random.default_rng(None if seed is None else seed + i) for i in range(num_envs)]
         self._actions = np.zeros(num_envs)
+        self._last_reward = np.zeros(num_envs)  # float64, as the core computed it
+        self._failure_cost = np.repeat([config.task.failure_step_cost for config in configs], envs_per_core)
+        self._last_terminated = np.zeros(num_envs, dtype=bool)
+
+    @property
+    def failure_costs(self) -> np.ndarray:
+        """c_fail per env: the cost at its case's divergence bound (``TaskConfig.failure_step_cost``)."""
+        return self._failure_cost.copy()
+
+    @property
+    def step_costs(self) -> np.ndarray:
+        """The last step's cost c of the reward r = exp(-c) per env (``config.RewardWeights``),
+        from the float64 reward, at most the cost at the divergence bound (where exp(-c) no longer
+        resolves it, as the benchmark's score caps it); a terminated step counts at that cap."""
+        worst = self._failure_cost
+        flying = np.where(self._last_terminated, 1.0, self._last_reward)
+        cost = -np.log(np.maximum(flying, np.finfo(np.float64).tiny))
+        return np.where(self._last_terminated, worst, np.minimum(cost, worst))
 
     # --- SB3 VecEnv API -----------------------------------------------------------------
     def reset(self) -> np.ndarray:
@@ -105,11 +123,13 @@ class FlexLaunchSB3VecEnv(VecEnv):
         reward = np.concatenate([part[1] for part in parts])
         done = np.concatenate([part[2] for part in parts])
         infos = [info for part in parts for info in part[3]]
-        return observation, reward, done, infos
+        self._last_reward = reward
+        self._last_terminated = np.array([bool(info.get("termination")) for info in infos])
+        return observation, reward.astype(np.float32), done, infos
 
     def _step_core(self, core: LauncherCore, rows: slice) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         result = core.step(self._actions[rows])
-        observation, reward = result.observation, result.reward.astype(np.float32)
+        observation, reward = result.observation, result.reward
         terminated, truncated = result.terminated, result.truncated
         done = terminated | truncated
         infos: list[dict[str, Any]] = [{} for _ in range(core.n_envs)]

@@ -163,3 +163,62 @@ def test_the_shipped_config_is_the_default_from_any_folder(tmp_path, monkeypatch
     metadata = json.loads((tmp_path / "run" / "metadata.json").read_text())
     assert metadata["timesteps"] == 384  # 16 steps x 24 envs
     assert "final_model.zip" in out and "best_model.zip" not in out
+
+
+def test_step_costs_recover_the_cost_the_benchmark_scores():
+    """The adapter's ``step_costs`` (what the "cost" and "log_cost" training rewards read) equal the
+    cost c of ``task.step_cost`` computed from the gym env's signals for the same seeded episode,
+    and a terminated step counts at the divergence bound's cost (as the benchmark's score does)."""
+    from flexlaunch_env.env import FlexLaunchEnv
+    from flexlaunch_env.sb3 import FlexLaunchSB3VecEnv
+    from flexlaunch_env.sim import task
+
+    options = {"preset": "fig15", "divergence_deg": 3.0}  # a bound the 2 deg step's overshoot crosses under a hard push
+    venv = FlexLaunchSB3VecEnv(1, seed=4, **options)
+    single = FlexLaunchEnv(**options)
+    venv.reset()
+    single.reset(seed=4)
+    weights = single.config.task.reward.cost_weights
+    previous, terminated = 0.0, False
+    for step in range(400):
+        action = np.array([[0.8 if step < 200 else -0.8]], dtype=np.float32)
+        _, _, done, _ = venv.step(action)
+        _, _, terminated, _, info = single.step(action[0])
+        error = info["theta_cmd_rad"] - info["theta_rad"]
+        expected = task.step_cost(error, float(action[0, 0]), previous, info["load_fraction"], info["engine_moment_n_m"], weights)
+        previous = float(action[0, 0])
+        if terminated:
+            assert done[0] and venv.step_costs[0] == single.config.task.failure_step_cost
+            break
+        assert venv.step_costs[0] == pytest.approx(min(expected, single.config.task.failure_step_cost), rel=1e-9, abs=1e-12)
+    assert terminated, "the push must end the episode, or the terminated branch went untested"
+
+
+def test_training_rewards_never_pay_for_ending_an_episode():
+    """Each training reward: a termination costs more than flying on for ever at the worst
+    flying cost (discounted), and a larger cost gives a lower reward; unknown kinds are refused."""
+    from training.train import TRAINING_REWARDS, build_env, shaped_reward
+
+    gamma, worst = 0.995, np.array([900.0, 900.0, 900.0])
+    cost = np.array([0.1, 16.0, 900.0])
+    env_reward = np.exp(-cost)
+    for kind in TRAINING_REWARDS[1:]:
+        flying = shaped_reward(kind, env_reward, cost, np.zeros(3, dtype=bool), gamma, worst)
+        ending = shaped_reward(kind, env_reward, cost, np.ones(3, dtype=bool), gamma, worst)
+        assert np.all(np.diff(flying) < 0), kind
+        assert np.all(ending <= flying.min() / (1.0 - gamma) * (1 - 1e-6)), kind
+    assert shaped_reward("env", env_reward, cost, np.zeros(3, dtype=bool), gamma, worst) is env_reward
+    with pytest.raises(ValueError, match="reward = 'exp'"):
+        build_env([{}], 1, 1, 0, reward="exp")
+
+
+def test_config_reward_is_checked(tmp_path):
+    """A config's ``reward`` must name a training reward."""
+    import yaml
+
+    document = yaml.safe_load((CONFIGS / "ppo.yaml").read_text())
+    document["FlexLaunch-v2"]["reward"] = "cost_squared"
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(document))
+    with pytest.raises(ValueError, match="reward = 'cost_squared'; choose one of"):
+        load_config(bad, "ppo")

@@ -34,6 +34,7 @@ _SCALES = {  # per sensed entry (layout.SensedObservation): a typical magnitude
 OBSERVATION_SCALE = np.array([_SCALES[entry] for entry in SensedObservation], dtype=np.float32)
 CONFIG_KEYS = {
     "algo",
+    "reward",
     "n_timesteps",
     "envs_per_scenario",
     "frame_stack",
@@ -46,6 +47,34 @@ CONFIG_KEYS = {
     "eval_episodes_per_scenario",
     "checkpoint_freq_steps",
 }
+
+
+# What the agent is trained on (config key ``reward``), from the env's per-step cost c
+# (``config.RewardWeights``; ``FlexLaunchSB3VecEnv.step_costs``, capped at the divergence bound's
+# c_fail, as the benchmark's score caps it). Evaluation for the choice of the best model uses the same.
+# - "env": the env's own reward, exp(-c), minus 100 on termination. It saturates: a 3 deg and a
+#   6 deg error both earn about 0, so overshoot after a large step costs the agent nothing.
+# - "cost": -c / COST_REWARD_SCALE, the benchmark's score as a reward; on termination
+#   -c_fail / COST_REWARD_SCALE / (1 - gamma), the discounted cost of staying at the bound for
+#   ever, so ending an episode never pays (Sutton & Barto 3.4: an absorbing state).
+# - "log_cost": -log(1 + c), termination -log(1 + c_fail) / (1 - gamma): the same ordering per step,
+#   compressed, so a failure is about 100 s of flying at the bound rather than 10^5 typical steps.
+TRAINING_REWARDS = ("env", "cost", "log_cost")
+COST_REWARD_SCALE = 16.0  # c of a 4 deg error (training's largest step) -> reward -1
+
+
+def shaped_reward(
+    kind: str, reward: np.ndarray, cost: np.ndarray, terminated: np.ndarray, gamma: float, failure_cost: np.ndarray
+) -> np.ndarray:
+    """The training reward ``kind`` (TRAINING_REWARDS) of one vector step, from the env's
+    reward, its cost c and whether the step terminated; ``failure_cost`` is c_fail per env."""
+    if kind == "env":
+        return reward
+
+    def per_step(c: np.ndarray) -> np.ndarray:
+        return np.log1p(c) if kind == "log_cost" else c / COST_REWARD_SCALE
+
+    return np.where(terminated, -per_step(failure_cost) / (1.0 - gamma), -per_step(cost)).astype(np.float32)
 
 
 SHIPPED_CONFIGS = Path(__file__).resolve().parent / "configs"  # installed with the package
@@ -77,6 +106,8 @@ def load_config(path: Path, algo: str) -> dict[str, Any]:
         raise ValueError(f"{path}: missing key(s) {missing}")
     if config["algo"] != algo:
         raise ValueError(f"{path} is a {config['algo']!r} config, not {algo!r}")
+    if config["reward"] not in TRAINING_REWARDS:
+        raise ValueError(f"{path}: reward = {config['reward']!r}; choose one of {TRAINING_REWARDS}")
     return config
 
 
@@ -98,18 +129,42 @@ def _vec_wrappers():
                     info["terminal_observation"] = info["terminal_observation"] / OBSERVATION_SCALE
             return observation / OBSERVATION_SCALE, reward, done, infos
 
-    return ScaledObservation
+    class TrainingReward(VecEnvWrapper):
+        """The env's reward replaced by ``shaped_reward(kind, ...)``."""
+
+        def __init__(self, venv: Any, kind: str, gamma: float) -> None:
+            super().__init__(venv)
+            self.kind, self.gamma = kind, gamma
+
+        def reset(self) -> np.ndarray:
+            observation = self.venv.reset()
+            assert isinstance(observation, np.ndarray)
+            return observation
+
+        def step_wait(self):
+            observation, reward, done, infos = self.venv.step_wait()
+            terminated = np.array([bool(info.get("termination")) for info in infos])
+            shaped = shaped_reward(self.kind, reward, self.venv.step_costs, terminated, self.gamma, self.venv.failure_costs)
+            return observation, shaped, done, infos
+
+    return ScaledObservation, TrainingReward
 
 
-def build_env(scenarios: list[dict[str, Any]], envs_per_scenario: int, frame_stack: int, seed: int):
-    """The SB3 VecEnv stack used for training and evaluation: mixture -> monitor -> scale -> frame stack."""
+def build_env(
+    scenarios: list[dict[str, Any]], envs_per_scenario: int, frame_stack: int, seed: int, reward: str = "env", gamma: float = 0.99
+):
+    """The SB3 VecEnv stack used for training and evaluation: mixture -> training reward
+    (``reward``, TRAINING_REWARDS; ``gamma`` the algorithm's) -> monitor -> scale -> frame stack."""
     from stable_baselines3.common.vec_env import VecFrameStack, VecMonitor
 
     from flexlaunch_env.sb3 import FlexLaunchSB3VecEnv
 
+    if reward not in TRAINING_REWARDS:
+        raise ValueError(f"reward = {reward!r}; choose one of {TRAINING_REWARDS}")
     venv = FlexLaunchSB3VecEnv.mixture(scenarios, envs_per_scenario, seed=seed)
     venv.seed(seed)
-    return VecFrameStack(_vec_wrappers()(VecMonitor(venv)), frame_stack)
+    scaled, training_reward = _vec_wrappers()
+    return VecFrameStack(scaled(VecMonitor(training_reward(venv, reward, gamma))), frame_stack)
 
 
 CHECKPOINT_PREFIX = "rl_model"  # CheckpointCallback's: checkpoints/rl_model_<steps>_steps.zip
@@ -168,9 +223,12 @@ def train(
     scenarios = training_mixture(config["dispersion"], **config["env_kwargs"])
     if progress:
         print(f"building the {len(scenarios)} training cases' model pools ({n_envs} envs)", flush=True)
-    env = build_env(scenarios, config["envs_per_scenario"], config["frame_stack"], seed)
+    gamma = float(config["hyperparams"].get("gamma", 0.99))  # SB3's default for PPO and SAC
+    env = build_env(scenarios, config["envs_per_scenario"], config["frame_stack"], seed, config["reward"], gamma)
     evaluation = scenarios  # validation: the train split again, on seeds of its own (never the test split)
-    eval_env = build_env(evaluation, config["eval_episodes_per_scenario"], config["frame_stack"], seed + 100_000)
+    eval_env = build_env(
+        evaluation, config["eval_episodes_per_scenario"], config["frame_stack"], seed + 100_000, config["reward"], gamma
+    )
     algorithm: Any = {"ppo": PPO, "sac": SAC}[algo]
     checkpoint = latest_checkpoint(out_dir) if resume else None
     if resume and checkpoint is None:
@@ -232,6 +290,7 @@ def train(
         "n_envs": n_envs,
         "wall_time_s": wall_time_s,
         "frame_stack": config["frame_stack"],
+        "reward": config["reward"],
         "observation_scale": OBSERVATION_SCALE.tolist(),
         "command": " ".join(["flexlaunch", "train", *sys.argv[2:]]) if sys.argv[1:2] == ["train"] else " ".join(sys.argv),
         "python": platform.python_version(),

@@ -250,6 +250,12 @@ class TaskConfig:
         if times != sorted(times):
             raise ValueError(f"command_schedule times must increase, got {times}")
 
+    @property
+    def failure_step_cost(self) -> float:
+        """The per-step cost c at the divergence bound (pitch error = divergence_deg): what the
+        benchmark's score counts for each step after a failure, and the cap of a flying step's cost."""
+        return self.reward.tracking * (math.radians(self.divergence_deg) / self.reward.error_reference_rad) ** 2
+
 
 @dataclass(frozen=True)
 class EnvConfig:

@@ -3,6 +3,7 @@
 # benchmark cases x envs_per_scenario).
 FlexLaunch-v2:
   algo: ppo
+  reward: env  # the env's exp(-c) (train.TRAINING_REWARDS)
   n_timesteps: 6000000
   envs_per_scenario: 2
   frame_stack: 16
