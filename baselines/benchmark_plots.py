@@ -140,6 +140,13 @@ def _figure_responses(results: dict[str, Any], out_dir: Path) -> list[Path]:
     return paths
 
 
+def _whiskers(value: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """errorbar's (2, n) distances from ``value`` to its interval, none negative: a percentile
+    bootstrap interval need not hold its point estimate (a skewed IQM), and a Wilson bound at
+    k = n may round below 1."""
+    return np.maximum(np.stack([value - low, high - value]), 0.0)
+
+
 def _aggregates(results: dict[str, Any], out_dir: Path) -> Path:
     """Per split: each controller's pooled success rate and its score IQM, with their intervals."""
     plt = _pyplot()
@@ -152,13 +159,13 @@ def _aggregates(results: dict[str, Any], out_dir: Path) -> Path:
         rate = np.array([p["success_rate"] for p in parts])
         low = np.array([p["success_ci95"][0] for p in parts])
         high = np.array([p["success_ci95"][1] for p in parts])
-        axes[row, 0].errorbar(rate, positions, xerr=[rate - low, high - rate], fmt="o", capsize=3)
+        axes[row, 0].errorbar(rate, positions, xerr=_whiskers(rate, low, high), fmt="o", capsize=3)
         axes[row, 0].set_xlim(-0.02, 1.02)
         axes[row, 0].set_title(f"{split}: success rate (Wilson 95 %)", fontsize=9)
         score = np.array([p["score"]["iqm"] for p in parts])
         score_low = np.array([p["score"]["ci95"][0] for p in parts])
         score_high = np.array([p["score"]["ci95"][1] for p in parts])
-        axes[row, 1].errorbar(score, positions, xerr=[score - score_low, score_high - score], fmt="o", capsize=3)
+        axes[row, 1].errorbar(score, positions, xerr=_whiskers(score, score_low, score_high), fmt="o", capsize=3)
         axes[row, 1].set_xscale("log")
         axes[row, 1].set_title(f"{split}: episode score IQM (stratified bootstrap 95 %), lower is better", fontsize=9)
         for column in (0, 1):

@@ -17,6 +17,8 @@ import gymnasium as gym
 import numpy as np
 
 from flexlaunch_env.env import _child_seed, validate_actions
+from flexlaunch_env.model.layout import Output
+from flexlaunch_env.sim import task
 from flexlaunch_env.sim.core import ControlSettings, LauncherCore, make_config
 from flexlaunch_env.sim.threads import AUTO
 
@@ -74,9 +76,10 @@ class FlexLaunchSB3VecEnv(VecEnv):
         super().__init__(num_envs, observation_space, action_space)
         self._env_generators = [np.random.default_rng(None if seed is None else seed + i) for i in range(num_envs)]
         self._actions = np.zeros(num_envs)
-        self._last_reward = np.zeros(num_envs)  # float64, as the core computed it
+        self._last_cost = np.zeros(num_envs)
         self._failure_cost = np.repeat([config.task.failure_step_cost for config in configs], envs_per_core)
         self._last_terminated = np.zeros(num_envs, dtype=bool)
+        self._last_remaining = np.zeros(num_envs, dtype=np.int64)  # steps an episode ended early left unflown
 
     @property
     def failure_costs(self) -> np.ndarray:
@@ -84,14 +87,18 @@ class FlexLaunchSB3VecEnv(VecEnv):
         return self._failure_cost.copy()
 
     @property
+    def unflown_steps(self) -> np.ndarray:
+        """Per env, the steps of its episode that the last step's termination left unflown, the
+        terminating step included (0 where it did not terminate): what the benchmark's score
+        counts at c_fail."""
+        return np.where(self._last_terminated, self._last_remaining, 0)
+
+    @property
     def step_costs(self) -> np.ndarray:
-        """The last step's cost c of the reward r = exp(-c) per env (``config.RewardWeights``),
-        from the float64 reward, at most the cost at the divergence bound (where exp(-c) no longer
-        resolves it, as the benchmark's score caps it); a terminated step counts at that cap."""
-        worst = self._failure_cost
-        flying = np.where(self._last_terminated, 1.0, self._last_reward)
-        cost = -np.log(np.maximum(flying, np.finfo(np.float64).tiny))
-        return np.where(self._last_terminated, worst, np.minimum(cost, worst))
+        """The last step's cost c of the reward r = exp(-c) per env (``task.step_cost`` on the
+        step's signals, as the benchmark's score computes it), at most the cost at the divergence
+        bound; a terminated step counts at that cap."""
+        return np.where(self._last_terminated, self._failure_cost, self._last_cost)
 
     # --- SB3 VecEnv API -----------------------------------------------------------------
     def reset(self) -> np.ndarray:
@@ -123,12 +130,18 @@ class FlexLaunchSB3VecEnv(VecEnv):
         reward = np.concatenate([part[1] for part in parts])
         done = np.concatenate([part[2] for part in parts])
         infos = [info for part in parts for info in part[3]]
-        self._last_reward = reward
+        self._last_cost = np.concatenate([part[5] for part in parts])
         self._last_terminated = np.array([bool(info.get("termination")) for info in infos])
+        self._last_remaining = np.concatenate([part[4] for part in parts])
         return observation, reward.astype(np.float32), done, infos
 
-    def _step_core(self, core: LauncherCore, rows: slice) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+    def _step_core(
+        self, core: LauncherCore, rows: slice
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]], np.ndarray, np.ndarray]:
+        previous = core.previous_action.copy()
         result = core.step(self._actions[rows])
+        unflown = core.config.max_steps - core.step_count + 1  # read before the autoreset zeroes the count
+        cost = self._cost(core, result, previous)
         observation, reward = result.observation, result.reward
         terminated, truncated = result.terminated, result.truncated
         done = terminated | truncated
@@ -144,7 +157,18 @@ class FlexLaunchSB3VecEnv(VecEnv):
                 }
             core.reset_rows(finished)  # as a single env's unseeded reset: its stream continues
             observation[finished] = core.initial_observation(finished)
-        return observation, reward, done, infos
+        return observation, reward, done, infos, unflown, cost
+
+    @staticmethod
+    def _cost(core: LauncherCore, result: Any, previous: np.ndarray) -> np.ndarray:
+        """c of each env's step (``task.step_cost``), capped at the divergence bound's cost."""
+        outputs, worst = result.outputs, core.config.task.failure_step_cost
+        error = outputs[:, Output.THETA_CMD_RAD] - outputs[:, Output.THETA_RAD]
+        weights = core.config.task.reward.cost_weights
+        load, moment = outputs[:, Output.LOAD_FRACTION], outputs[:, Output.ENGINE_MOMENT_N_M]
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverged state: capped below
+            cost = task.step_cost(error, core.previous_action, previous, load, moment, weights)
+        return np.where(np.isfinite(cost), np.minimum(cost, worst), worst)
 
     def close(self) -> None:
         return None

@@ -179,3 +179,14 @@ def test_the_trace_clock_runs_on_when_episode_0_ends_first():
     time_s = batch.trace["time_s"][:, 0]
     assert np.all(np.diff(time_s) > 0) and time_s[-1] == pytest.approx(20.0)
     assert np.isnan(batch.trace["theta_deg"][-1, 0]) and np.isfinite(batch.trace["theta_deg"][-1, 1:]).all()
+
+
+def test_aggregate_whiskers_never_negative():
+    """A percentile-bootstrap interval that misses its IQM (seen: a skewed score) or a Wilson bound
+    rounded below the rate must not fail the plot (matplotlib refuses negative xerr): the whisker
+    on that side is zero and the other keeps its length."""
+    from baselines.benchmark_plots import _whiskers
+
+    whiskers = _whiskers(np.array([0.5, 1.0]), np.array([0.55, 0.9]), np.array([0.7, 1.0 - 1e-16]))
+    assert whiskers.shape == (2, 2) and np.all(whiskers >= 0.0)
+    assert whiskers[0, 0] == 0.0 and whiskers[1, 0] == pytest.approx(0.2) and whiskers[0, 1] == pytest.approx(0.1)

@@ -111,12 +111,13 @@ def test_benchmark_quick_writes_outputs(tmp_path):
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
 def test_an_interrupted_run_resumes_from_its_checkpoint(tmp_path, algo):
     """A run stopped after its first checkpoint continues to the full budget with --resume: the
-    step count carries on, the first part's log is kept, the validation history carries over."""
+    step count carries on, the first part's log is kept, the validation history and the reward
+    scale's running statistics carry over."""
     import yaml
 
     path = tiny_config(tmp_path, algo)
     document = yaml.safe_load(path.read_text())
-    document["FlexLaunch-v2"].update(checkpoint_freq_steps=200, eval_freq_steps=200, dispersion=0.0)
+    document["FlexLaunch-v2"].update(checkpoint_freq_steps=200, eval_freq_steps=200, dispersion=0.0, normalize_reward=True)
     path.write_text(yaml.safe_dump(document))
     out = tmp_path / "run"
     train(algo, path, 5, out, timesteps=250, progress=False)  # as if stopped after the first part
@@ -137,6 +138,15 @@ def test_an_interrupted_run_resumes_from_its_checkpoint(tmp_path, algo):
     assert timesteps.min() <= metadata["resumed_from_steps"] < timesteps.max()
     if algo == "sac":
         assert list((out / "checkpoints").glob("rl_model_replay_buffer_*_steps.pkl"))
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    scaling = out / "checkpoints" / f"rl_model_vecnormalize_{newest[1]}_steps.pkl"
+    with scaling.open("rb") as file:
+        import pickle
+
+        statistics = pickle.load(file)
+    assert isinstance(statistics, VecNormalize) and not statistics.norm_obs
+    assert statistics.ret_rms.count > newest[1] - metadata["resumed_from_steps"]  # counted across both parts
 
 
 @pytest.mark.parametrize("value", ["0", "-5"])
@@ -165,49 +175,53 @@ def test_the_shipped_config_is_the_default_from_any_folder(tmp_path, monkeypatch
     assert "final_model.zip" in out and "best_model.zip" not in out
 
 
-def test_step_costs_recover_the_cost_the_benchmark_scores():
-    """The adapter's ``step_costs`` (what the "cost" and "log_cost" training rewards read) equal the
-    cost c of ``task.step_cost`` computed from the gym env's signals for the same seeded episode,
-    and a terminated step counts at the divergence bound's cost (as the benchmark's score does)."""
-    from flexlaunch_env.env import FlexLaunchEnv
-    from flexlaunch_env.sb3 import FlexLaunchSB3VecEnv
-    from flexlaunch_env.sim import task
+@pytest.mark.parametrize("horizon_s", [20.0, 0.5])  # a push that diverges at 1.7 s; a flight too short to
+def test_validation_return_is_minus_steps_times_the_benchmark_score(horizon_s):
+    """An evaluation env's episode return (the "score" validation reward, on which the best model
+    is kept) equals minus the steps times ``run_episodes``' score of the same seeded episode,
+    both for an episode that diverges (each unflown step at c_fail) and one that flies to the end."""
+    from baselines.benchmark import run_episodes
+    from training.train import build_env
 
-    options = {"preset": "fig15", "divergence_deg": 3.0}  # a bound the 2 deg step's overshoot crosses under a hard push
-    venv = FlexLaunchSB3VecEnv(1, seed=4, **options)
-    single = FlexLaunchEnv(**options)
-    venv.reset()
-    single.reset(seed=4)
-    weights = single.config.task.reward.cost_weights
-    previous, terminated = 0.0, False
-    for step in range(400):
-        action = np.array([[0.8 if step < 200 else -0.8]], dtype=np.float32)
-        _, _, done, _ = venv.step(action)
-        _, _, terminated, _, info = single.step(action[0])
-        error = info["theta_cmd_rad"] - info["theta_rad"]
-        expected = task.step_cost(error, float(action[0, 0]), previous, info["load_fraction"], info["engine_moment_n_m"], weights)
-        previous = float(action[0, 0])
-        if terminated:
-            assert done[0] and venv.step_costs[0] == single.config.task.failure_step_cost
+    class Push:
+        name = "push"
+
+        def predict(self, observation, state=None, episode_start=None, deterministic=True):
+            return np.full((len(observation), 1), 0.3, dtype=np.float32), state
+
+    case = {"preset": "fig15"}
+    batch = run_episodes(Push(), case, 1, 7, horizon_s=horizon_s, keep_trace=False, linear=False)
+    env = build_env([{**case, "episode_length_s": horizon_s}], 1, 1, 7, reward="env", evaluation=True)
+    env.seed(7)
+    env.reset()
+    steps, total, done = round(horizon_s / 0.01), 0.0, np.array([False])
+    for _ in range(steps):
+        _, reward, done, _ = env.step(np.array([[0.3]], dtype=np.float32))
+        total += float(reward[0])
+        if done[0]:
             break
-        assert venv.step_costs[0] == pytest.approx(min(expected, single.config.task.failure_step_cost), rel=1e-9, abs=1e-12)
-    assert terminated, "the push must end the episode, or the terminated branch went untested"
+    assert done[0]
+    assert np.isnan(batch.failure_time_s[0]) == (horizon_s < 1.0)  # the long one diverged, the short one did not
+    assert total == pytest.approx(-steps * float(batch.score[0]), rel=1e-6)
 
 
 def test_training_rewards_never_pay_for_ending_an_episode():
-    """Each training reward: a termination costs more than flying on for ever at the worst
-    flying cost (discounted), and a larger cost gives a lower reward; unknown kinds are refused."""
+    """Each training reward: a termination earns no more than flying on for ever at the worst flying
+    reward (discounted), a larger cost gives a lower reward, and the bounded ones ("env",
+    "tolerance") earn more than 0 on every flying step; unknown kinds are refused."""
     from training.train import TRAINING_REWARDS, build_env, shaped_reward
 
     gamma, worst = 0.995, np.array([900.0, 900.0, 900.0])
     cost = np.array([0.1, 16.0, 900.0])
-    env_reward = np.exp(-cost)
-    for kind in TRAINING_REWARDS[1:]:
-        flying = shaped_reward(kind, env_reward, cost, np.zeros(3, dtype=bool), gamma, worst)
-        ending = shaped_reward(kind, env_reward, cost, np.ones(3, dtype=bool), gamma, worst)
+    flying_reward, ending_reward = np.exp(-cost), np.exp(-cost) - 100.0  # the env's: penalty 100 on termination
+    for kind in TRAINING_REWARDS:
+        flying = shaped_reward(kind, flying_reward, cost, np.zeros(3, dtype=bool), gamma, worst)
+        ending = shaped_reward(kind, ending_reward, cost, np.ones(3, dtype=bool), gamma, worst)
         assert np.all(np.diff(flying) < 0), kind
-        assert np.all(ending <= flying.min() / (1.0 - gamma) * (1 - 1e-6)), kind
-    assert shaped_reward("env", env_reward, cost, np.zeros(3, dtype=bool), gamma, worst) is env_reward
+        forever = min(flying.min(), 0.0) / (1.0 - gamma)  # flying on at the worst reward, discounted
+        assert np.all(ending <= forever * (1 - 1e-6)), kind  # float32 rewards
+        if kind in ("env", "tolerance"):
+            assert np.all(flying >= 0.0) and np.all(flying[:2] > 0.0), kind  # exp(-900) underflows to 0
     with pytest.raises(ValueError, match="reward = 'exp'"):
         build_env([{}], 1, 1, 0, reward="exp")
 
@@ -221,4 +235,8 @@ def test_config_reward_is_checked(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text(yaml.safe_dump(document))
     with pytest.raises(ValueError, match="reward = 'cost_squared'; choose one of"):
+        load_config(bad, "ppo")
+    document["FlexLaunch-v2"].update(reward="cost", normalize_reward="yes")
+    bad.write_text(yaml.safe_dump(document))
+    with pytest.raises(ValueError, match="normalize_reward must be true or false, got 'yes'"):
         load_config(bad, "ppo")

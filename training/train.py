@@ -35,6 +35,7 @@ OBSERVATION_SCALE = np.array([_SCALES[entry] for entry in SensedObservation], dt
 CONFIG_KEYS = {
     "algo",
     "reward",
+    "normalize_reward",
     "n_timesteps",
     "envs_per_scenario",
     "frame_stack",
@@ -51,25 +52,47 @@ CONFIG_KEYS = {
 
 # What the agent is trained on (config key ``reward``), from the env's per-step cost c
 # (``config.RewardWeights``; ``FlexLaunchSB3VecEnv.step_costs``, capped at the divergence bound's
-# c_fail, as the benchmark's score caps it). Evaluation for the choice of the best model uses the same.
+# c_fail, as the benchmark's score caps it).
 # - "env": the env's own reward, exp(-c), minus 100 on termination. It saturates: a 3 deg and a
 #   6 deg error both earn about 0, so overshoot after a large step costs the agent nothing.
+# - "tolerance": (exp(-c) + exp(-c / TOLERANCE_WIDTH)) / 2; a termination earns the env's reward: dm_control's
+#   idea of a bounded reward with a wide margin (``rewards.tolerance``). The second term still
+#   tells a 3 deg error from a 6 deg one; every step earns more than 0, so flying on always pays.
 # - "cost": -c / COST_REWARD_SCALE, the benchmark's score as a reward; on termination
 #   -c_fail / COST_REWARD_SCALE / (1 - gamma), the discounted cost of staying at the bound for
-#   ever, so ending an episode never pays (Sutton & Barto 3.4: an absorbing state).
+#   ever, so ending an episode never pays (an absorbing state).
 # - "log_cost": -log(1 + c), termination -log(1 + c_fail) / (1 - gamma): the same ordering per step,
-#   compressed, so a failure is about 100 s of flying at the bound rather than 10^5 typical steps.
-TRAINING_REWARDS = ("env", "cost", "log_cost")
+#   compressed.
+# Validation (the EvalCallback that keeps the best model) always scores VALIDATION_REWARD, "score":
+# -c per step and -c_fail for each step a termination leaves unflown, so a validation return is
+# minus the steps times the benchmark's score of the episode, whatever the training reward.
+TRAINING_REWARDS = ("env", "tolerance", "cost", "log_cost")
+VALIDATION_REWARD = "score"
 COST_REWARD_SCALE = 16.0  # c of a 4 deg error (training's largest step) -> reward -1
+TOLERANCE_WIDTH = 25.0  # c of a 5 deg error -> exp(-1)
 
 
 def shaped_reward(
-    kind: str, reward: np.ndarray, cost: np.ndarray, terminated: np.ndarray, gamma: float, failure_cost: np.ndarray
+    kind: str,
+    reward: np.ndarray,
+    cost: np.ndarray,
+    terminated: np.ndarray,
+    gamma: float,
+    failure_cost: np.ndarray,
+    unflown: np.ndarray | None = None,
 ) -> np.ndarray:
-    """The training reward ``kind`` (TRAINING_REWARDS) of one vector step, from the env's
-    reward, its cost c and whether the step terminated; ``failure_cost`` is c_fail per env."""
+    """The reward ``kind`` (TRAINING_REWARDS or VALIDATION_REWARD) of one vector step, from the
+    env's reward, its cost c, whether the step terminated, c_fail per env and (for "score") the
+    steps a termination left unflown."""
     if kind == "env":
         return reward
+    if kind == "tolerance":
+        flying = 0.5 * (np.exp(-cost) + np.exp(-cost / TOLERANCE_WIDTH))
+        return np.where(terminated, reward, flying).astype(np.float32)  # a termination: the env's reward (penalty)
+    if kind == "score":
+        if unflown is None:
+            raise ValueError("the 'score' reward needs the unflown steps of each termination")
+        return np.where(terminated, -failure_cost * unflown, -cost).astype(np.float32)
 
     def per_step(c: np.ndarray) -> np.ndarray:
         return np.log1p(c) if kind == "log_cost" else c / COST_REWARD_SCALE
@@ -106,6 +129,8 @@ def load_config(path: Path, algo: str) -> dict[str, Any]:
         raise ValueError(f"{path}: missing key(s) {missing}")
     if config["algo"] != algo:
         raise ValueError(f"{path} is a {config['algo']!r} config, not {algo!r}")
+    if not isinstance(config["normalize_reward"], bool):
+        raise ValueError(f"{path}: normalize_reward must be true or false, got {config['normalize_reward']!r}")
     if config["reward"] not in TRAINING_REWARDS:
         raise ValueError(f"{path}: reward = {config['reward']!r}; choose one of {TRAINING_REWARDS}")
     return config
@@ -144,18 +169,39 @@ def _vec_wrappers():
         def step_wait(self):
             observation, reward, done, infos = self.venv.step_wait()
             terminated = np.array([bool(info.get("termination")) for info in infos])
-            shaped = shaped_reward(self.kind, reward, self.venv.step_costs, terminated, self.gamma, self.venv.failure_costs)
+            shaped = shaped_reward(
+                self.kind,
+                reward,
+                self.venv.step_costs,
+                terminated,
+                self.gamma,
+                self.venv.failure_costs,
+                self.venv.unflown_steps,
+            )
             return observation, shaped, done, infos
 
     return ScaledObservation, TrainingReward
 
 
 def build_env(
-    scenarios: list[dict[str, Any]], envs_per_scenario: int, frame_stack: int, seed: int, reward: str = "env", gamma: float = 0.99
+    scenarios: list[dict[str, Any]],
+    envs_per_scenario: int,
+    frame_stack: int,
+    seed: int,
+    reward: str = "env",
+    gamma: float = 0.99,
+    normalize_reward: bool = False,
+    evaluation: bool = False,
 ):
     """The SB3 VecEnv stack used for training and evaluation: mixture -> training reward
-    (``reward``, TRAINING_REWARDS; ``gamma`` the algorithm's) -> monitor -> scale -> frame stack."""
-    from stable_baselines3.common.vec_env import VecFrameStack, VecMonitor
+    (``reward``, TRAINING_REWARDS; ``gamma`` the algorithm's) -> monitor -> observation scale
+    -> frame stack [-> reward scaling]. ``normalize_reward``: SB3's VecNormalize divides the
+    reward by the running standard deviation of the discounted return (rewards only; the
+    observation scale stays the fixed OBSERVATION_SCALE, so a policy needs nothing saved beside
+    it); ``evaluation``: the stack of an evaluation env, which scores VALIDATION_REWARD, unscaled. Why: SB3's
+    PPO clips one gradient norm over actor and critic, so returns of order 10^3
+    let the critic's gradient crowd out the actor's (seen: the "cost" reward learnt nothing)."""
+    from stable_baselines3.common.vec_env import VecFrameStack, VecMonitor, VecNormalize
 
     from flexlaunch_env.sb3 import FlexLaunchSB3VecEnv
 
@@ -164,7 +210,15 @@ def build_env(
     venv = FlexLaunchSB3VecEnv.mixture(scenarios, envs_per_scenario, seed=seed)
     venv.seed(seed)
     scaled, training_reward = _vec_wrappers()
-    return VecFrameStack(scaled(VecMonitor(training_reward(venv, reward, gamma))), frame_stack)
+    # the monitor logs the unscaled training reward
+    kind = VALIDATION_REWARD if evaluation else reward
+    stack: Any = VecFrameStack(scaled(VecMonitor(training_reward(venv, kind, gamma))), frame_stack)
+    if normalize_reward:  # outermost: SB3's off-policy buffer stores VecNormalize's original observations.
+        # An evaluation env holds one too, unused (EvalCallback syncs the pair), so it scores raw rewards.
+        stack = VecNormalize(
+            stack, training=not evaluation, norm_obs=False, norm_reward=not evaluation, clip_reward=math.inf, gamma=gamma
+        )
+    return stack
 
 
 CHECKPOINT_PREFIX = "rl_model"  # CheckpointCallback's: checkpoints/rl_model_<steps>_steps.zip
@@ -224,10 +278,19 @@ def train(
     if progress:
         print(f"building the {len(scenarios)} training cases' model pools ({n_envs} envs)", flush=True)
     gamma = float(config["hyperparams"].get("gamma", 0.99))  # SB3's default for PPO and SAC
-    env = build_env(scenarios, config["envs_per_scenario"], config["frame_stack"], seed, config["reward"], gamma)
+    env = build_env(
+        scenarios, config["envs_per_scenario"], config["frame_stack"], seed, config["reward"], gamma, config["normalize_reward"]
+    )
     evaluation = scenarios  # validation: the train split again, on seeds of its own (never the test split)
     eval_env = build_env(
-        evaluation, config["eval_episodes_per_scenario"], config["frame_stack"], seed + 100_000, config["reward"], gamma
+        evaluation,
+        config["eval_episodes_per_scenario"],
+        config["frame_stack"],
+        seed + 100_000,
+        config["reward"],
+        gamma,
+        config["normalize_reward"],
+        evaluation=True,
     )
     algorithm: Any = {"ppo": PPO, "sac": SAC}[algo]
     checkpoint = latest_checkpoint(out_dir) if resume else None
@@ -238,6 +301,13 @@ def train(
         buffer = checkpoint[0].parent / f"{CHECKPOINT_PREFIX}_replay_buffer_{checkpoint[1]}_steps.pkl"
         if algo == "sac" and buffer.is_file():
             model.load_replay_buffer(buffer)
+        scaling = checkpoint[0].parent / f"{CHECKPOINT_PREFIX}_vecnormalize_{checkpoint[1]}_steps.pkl"
+        if config["normalize_reward"] and scaling.is_file():  # the reward scale's running statistics carry over
+            from stable_baselines3.common.vec_env import VecNormalize
+
+            normalizer = model.get_vec_normalize_env()
+            assert normalizer is not None
+            normalizer.ret_rms = VecNormalize.load(str(scaling), normalizer.venv).ret_rms
         if (out_dir / "progress.csv").is_file():  # kept, under a name no later resume reuses
             kept, part = out_dir / f"progress_until_{checkpoint[1]}.csv", 2
             while kept.exists():
@@ -269,6 +339,7 @@ def train(
         save_path=str(out_dir / "checkpoints"),
         name_prefix=CHECKPOINT_PREFIX,
         save_replay_buffer=algo == "sac",
+        save_vecnormalize=bool(config["normalize_reward"]),
     )
     done = model.num_timesteps if checkpoint is not None else 0
     if checkpoint is not None:
@@ -291,6 +362,8 @@ def train(
         "wall_time_s": wall_time_s,
         "frame_stack": config["frame_stack"],
         "reward": config["reward"],
+        "normalize_reward": bool(config["normalize_reward"]),
+        "validation_reward": VALIDATION_REWARD,
         "observation_scale": OBSERVATION_SCALE.tolist(),
         "command": " ".join(["flexlaunch", "train", *sys.argv[2:]]) if sys.argv[1:2] == ["train"] else " ".join(sys.argv),
         "python": platform.python_version(),

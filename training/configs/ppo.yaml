@@ -4,6 +4,7 @@
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c) (train.TRAINING_REWARDS)
+  normalize_reward: false
   n_timesteps: 6000000
   envs_per_scenario: 2
   frame_stack: 16

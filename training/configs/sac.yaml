@@ -2,6 +2,7 @@
 FlexLaunch-v2:
   algo: sac
   reward: env  # the env's exp(-c) (train.TRAINING_REWARDS)
+  normalize_reward: false
   n_timesteps: 1000000  # 24 envs, one gradient step per vector step: about 42k updates (501 s here; 2M ran past 20 min beside other work)
   envs_per_scenario: 1
   frame_stack: 16
