@@ -65,8 +65,9 @@ def rl_run_policy(run: Path) -> Any:
     if not metadata_path.is_file():
         raise ValueError(f"{run} is not a flexlaunch train run (no metadata.json)")
     metadata = json.loads(metadata_path.read_text())
-    reward = metadata.get("reward", "env")  # runs from before the key trained on the env's reward
-    group = f"RL ({metadata['algo'].upper()})" if reward == "env" else f"RL ({metadata['algo'].upper()}, {reward} reward)"
+    variant = Path(metadata["config"]).stem  # a run of another config than the shipped ALGO.yaml is named by it
+    algo = metadata["algo"].upper()
+    group = f"RL ({algo})" if variant == metadata["algo"] else f"RL ({algo}, {variant})"
     policy = SB3Policy.load(run / "best_model.zip", name=f"{group} seed {metadata['seed']}").batch_invariant()
     policy.group = group  # type: ignore[attr-defined]
     policy.run = run  # type: ignore[attr-defined]

@@ -240,3 +240,32 @@ def test_config_reward_is_checked(tmp_path):
     bad.write_text(yaml.safe_dump(document))
     with pytest.raises(ValueError, match="normalize_reward must be true or false, got 'yes'"):
         load_config(bad, "ppo")
+
+
+@pytest.mark.parametrize("path", sorted((CONFIGS / "variants").glob("*.yaml")), ids=lambda path: path.stem)
+def test_tried_variants_still_load(path):
+    """Each variant config recorded in training/configs/variants loads as it is (so the
+    README's commands that retrain it still run) and differs from its shipped config only in the
+    training reward and its scaling."""
+    algo = path.stem.split("_")[0]
+    variant, shipped = load_config(path, algo), load_config(CONFIGS / f"{algo}.yaml", algo)
+    differing = {key for key in shipped if variant[key] != shipped[key]}
+    assert differing and differing <= {"reward", "normalize_reward"}
+
+
+def test_runs_of_a_variant_config_are_named_by_it(tmp_path):
+    """``--rl-runs`` names a run of the shipped config by its algorithm ("RL (PPO) seed 3") and a
+    run of any other config by the config too, so two variants' seed 0 never share a row."""
+    import shutil
+
+    from baselines.runner import rl_run_policy
+
+    for config, expected in (("/any/where/ppo.yaml", "RL (PPO)"), ("/tmp/ppo_tolerance.yaml", "RL (PPO, ppo_tolerance)")):
+        run = tmp_path / Path(config).stem
+        run.mkdir()
+        shutil.copy(SHIPPED_POLICY, run / "best_model.zip")
+        (run / "metadata.json").write_text(json.dumps({"algo": "ppo", "seed": 3, "config": config}))
+        policy = rl_run_policy(run)
+        assert policy.group == expected and policy.name == f"{expected} seed 3"
+    with pytest.raises(ValueError, match="not a flexlaunch train run"):
+        rl_run_policy(tmp_path)

@@ -2,9 +2,11 @@
 
 Each run of ``flexlaunch train`` evaluates its policy periodically on the validation part of
 the train split (the train cases on seeds of their own; ``EvalCallback`` writes
-``evaluations.npz`` and keeps ``best_model.zip``). The run that ships is the one whose best
-validation mean return is highest; its ``best_model.zip`` is the shipped policy. Ties go to the
-lower training seed. The test split plays no part.
+``evaluations.npz`` and keeps ``best_model.zip``). Validation scores the benchmark's score
+whatever the training reward (``train.VALIDATION_REWARD``: an episode's return is minus its steps
+times its score), so the best model is the one of lowest mean validation score. The run that
+ships is the one whose best validation mean return is highest; its ``best_model.zip`` is the
+shipped policy. Ties go to the lower training seed. The test split plays no part.
 """
 
 from __future__ import annotations

@@ -3,8 +3,8 @@
 # benchmark cases x envs_per_scenario).
 FlexLaunch-v2:
   algo: ppo
-  reward: env  # the env's exp(-c) (train.TRAINING_REWARDS)
-  normalize_reward: false
+  reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
+  normalize_reward: false  # true: SB3 VecNormalize on the reward only
   n_timesteps: 6000000
   envs_per_scenario: 2
   frame_stack: 16
@@ -18,7 +18,7 @@ FlexLaunch-v2:
     n_steps: 256
     batch_size: 3072
     n_epochs: 10
-    gamma: 0.99
+    gamma: 0.995  # a 2 s horizon at 100 Hz (0.99: 1 s, shorter than the rigid loop's time constant)
     gae_lambda: 0.95
     learning_rate: 3.0e-4
     clip_range: 0.2

@@ -1,8 +1,8 @@
 # SAC for FlexLaunch-v2 (rl-baselines3-zoo style). Off-policy: fewer envs, more gradient steps.
 FlexLaunch-v2:
   algo: sac
-  reward: env  # the env's exp(-c) (train.TRAINING_REWARDS)
-  normalize_reward: false
+  reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
+  normalize_reward: false  # true: SB3 VecNormalize on the reward only
   n_timesteps: 1000000  # 24 envs, one gradient step per vector step: about 42k updates (501 s here; 2M ran past 20 min beside other work)
   envs_per_scenario: 1
   frame_stack: 16
@@ -18,7 +18,7 @@ FlexLaunch-v2:
     learning_starts: 10000
     train_freq: 1
     gradient_steps: 1
-    gamma: 0.99
+    gamma: 0.995  # a 2 s horizon at 100 Hz (0.99: 1 s, shorter than the rigid loop's time constant)
     tau: 0.005
   eval_freq_steps: 200000
   eval_episodes_per_scenario: 1

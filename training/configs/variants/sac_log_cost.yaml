@@ -1,0 +1,28 @@
+# A variant tried for issue #14 (training/runs/README.md), against the shipped training/configs/sac.yaml:
+# SAC on -log(1 + c), validation then on the training reward: its best model was an early
+# checkpoint whose episodes ended at 2.8 s (an undiscounted negative return favours dying early),
+# 0/125 on the test split. Validation has been on the score since.
+FlexLaunch-v2:
+  algo: sac
+  reward: log_cost
+  normalize_reward: false
+  n_timesteps: 1000000  # 24 envs, one gradient step per vector step: about 42k updates (501 s here; 2M ran past 20 min beside other work)
+  envs_per_scenario: 1
+  frame_stack: 16
+  dispersion: 1.0
+  env_kwargs: {episode_length_s: 60.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
+  policy: MlpPolicy
+  policy_kwargs:
+    net_arch: [128, 128]
+  hyperparams:
+    learning_rate: 3.0e-4
+    buffer_size: 1000000
+    batch_size: 256
+    learning_starts: 10000
+    train_freq: 1
+    gradient_steps: 1
+    gamma: 0.995  # a 2 s horizon at 100 Hz (0.99: 1 s, shorter than the rigid loop's time constant)
+    tau: 0.005
+  eval_freq_steps: 200000
+  eval_episodes_per_scenario: 1
+  checkpoint_freq_steps: 500000
