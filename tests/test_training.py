@@ -264,7 +264,8 @@ def test_runs_of_a_variant_config_are_named_by_it(tmp_path):
         run = tmp_path / Path(config).stem
         run.mkdir()
         shutil.copy(SHIPPED_POLICY, run / "best_model.zip")
-        (run / "metadata.json").write_text(json.dumps({"algo": "ppo", "seed": 3, "config": config}))
+        metadata = json.loads((SHIPPED_POLICY.parent / "metadata.json").read_text())
+        (run / "metadata.json").write_text(json.dumps({**metadata, "algo": "ppo", "seed": 3, "config": config}))
         policy = rl_run_policy(run)
         assert policy.group == expected and policy.name == f"{expected} seed 3"
     with pytest.raises(ValueError, match="not a flexlaunch train run"):
