@@ -103,7 +103,7 @@ def test_the_score_is_the_rewards_mean_cost():
     np.testing.assert_allclose(batch.score, np.mean(costs, axis=0), rtol=1e-9)
 
 
-def _fake_run(tmp_path, seed: int, validation: float):
+def _fake_run(tmp_path, seed: int, validation: float, validation_reward: str = "score"):
     """A copy of the shipped run as training seed ``seed`` with validation returns peaking at ``validation``."""
     import json
     import shutil
@@ -115,7 +115,7 @@ def _fake_run(tmp_path, seed: int, validation: float):
     for name in ("best_model.zip", "metadata.json"):
         shutil.copy(source / name, run / name)
     metadata = json.loads((run / "metadata.json").read_text())
-    (run / "metadata.json").write_text(json.dumps({**metadata, "seed": seed}))
+    (run / "metadata.json").write_text(json.dumps({**metadata, "seed": seed, "validation_reward": validation_reward}))
     np.savez(run / "evaluations.npz", results=np.array([[validation - 5.0] * 3, [validation] * 3]), timesteps=[1, 2])
     return run
 
@@ -129,6 +129,10 @@ def test_the_shipped_run_is_chosen_on_validation_and_seeds_are_aggregated(tmp_pa
 
     runs = [_fake_run(tmp_path, 0, 10.0), _fake_run(tmp_path, 1, 12.0), _fake_run(tmp_path, 2, 12.0)]
     assert choose(runs) == runs[1]
+    (tmp_path / "older").mkdir()
+    older = _fake_run(tmp_path / "older", 0, 4973.0, validation_reward="env")
+    with pytest.raises(ValueError, match=r"validated on different rewards \(\['env', 'score'\]\)"):
+        choose([*runs, older])  # an exp(-c) return against minus a score: no common scale
     chosen = controllers(None, True, runs)
     assert [c.name for c in chosen[-3:]] == ["RL (PPO) seed 0", "RL (PPO) seed 1", "RL (PPO) seed 2"]
     splits = {"test": {"test/fig8": {"preset": "fig8"}}}

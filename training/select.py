@@ -30,8 +30,53 @@ def training_seed(run_dir: Path) -> int:
     return int(json.loads((Path(run_dir) / "metadata.json").read_text())["seed"])
 
 
+def _validation_kind(run_dir: Path) -> str:
+    """What a run's validation scored: "score", or the env's reward for runs from before the key."""
+    return str(json.loads((Path(run_dir) / "metadata.json").read_text()).get("validation_reward", "env"))
+
+
 def choose(run_dirs: list[Path]) -> Path:
     """The run to ship: the highest best validation return; ties to the lower seed."""
     if not run_dirs:
         raise ValueError("no training runs to choose from")
+    kinds = {_validation_kind(run) for run in run_dirs}
+    if len(kinds) > 1:  # an exp(-c) return and minus a score are not on one scale
+        raise ValueError(f"the runs were validated on different rewards ({sorted(kinds)}): choose among runs of one kind")
     return max(run_dirs, key=lambda run: (validation_return(run), -training_seed(run)))
+
+
+def _episode_steps(metadata: dict) -> int:
+    """The steps of one validation episode of a run: its config's episode length over dt."""
+    from flexlaunch_env.sim.core import make_config
+    from training.train import load_config
+
+    config = load_config(Path(metadata["config"]), metadata["algo"])
+    return int(make_config(**config["env_kwargs"]).max_steps)
+
+
+def runs_table(run_dirs: list[Path]) -> str:
+    """A markdown table of training runs: seed, wall time, steps, training reward, the best
+    validation return and what it says per episode (the mean validation score, for runs whose
+    validation scored the benchmark's score), and which one ships by ``choose``."""
+    shipped = choose(run_dirs)
+    lines = [
+        "| run | seed | steps | wall time (s) | training reward | best validation return | as a mean score | ships |",
+        "|---|---:|---:|---:|---|---:|---:|---|",
+    ]
+    for run in sorted(run_dirs, key=training_seed):
+        metadata = json.loads((Path(run) / "metadata.json").read_text())
+        best = validation_return(run)
+        as_score = f"{-best / _episode_steps(metadata):.3g}" if metadata.get("validation_reward") == "score" else "-"
+        lines.append(
+            f"| {Path(run).name} | {metadata['seed']} | {metadata['timesteps']} | {metadata['wall_time_s']:.0f} |"
+            f" {metadata.get('reward', 'env')} | {best:.4g} | {as_score} | {'yes' if run == shipped else ''} |"
+        )
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":  # python -m training.select RUN [RUN ...]: the table, then the run that ships
+    import sys
+
+    runs = [Path(argument) for argument in sys.argv[1:]]
+    print(runs_table(runs))
+    print(f"\nships: {choose(runs)}")
