@@ -406,6 +406,138 @@ def algorithm_aggregate(
     }
 
 
+# Issue #14's bar for RL (item 7), checked on the test split: hold 60 s wherever a classical
+# controller does, score better than the best classical controller, track a biased sensor no
+# worse than PD, and scale the actuator effort with the command. "Over seeds" is the IQM over the
+# algorithm's training seeds (scipy.stats.trim_mean, 25 % each side), as for the score.
+EFFORT_STEPS = ("test/step +0.5 deg", "test/step +1 deg", "test/fig15", "test/step +4 deg")  # 0.5, 1, 2, 4 deg
+BIASED_SENSOR = ("test/angle bias 0.5 deg", "test/rate bias 0.1 deg/s")
+PD_NAME_PREFIX = "PD ("
+
+
+def rl_verdicts(results: dict[str, Any], split_name: str = "test") -> dict[str, dict[str, Any]]:
+    """Per RL algorithm of ``results["algorithms"]``, the four checks of issue #14 item 7 on the
+    split, each with what was measured and whether it holds."""
+    cases = results["splits"].get(split_name, [])
+    scenarios = results["scenarios"]
+    groups = results.get("algorithms", {})
+    rl_names = {name for group in groups.values() for name in group["seeds"]}
+    classical = [name for name in results["controllers"] if name not in rl_names]
+    pd_name = next((name for name in classical if name.startswith(PD_NAME_PREFIX)), None)
+    verdicts: dict[str, dict[str, Any]] = {}
+
+    def over_seeds(values: list[float]) -> float:  # seeds with no successful episode have no metric (check 1 counts them)
+        finite = [value for value in values if math.isfinite(value)]
+        return float(scipy.stats.trim_mean(finite, 0.25)) if finite else math.nan
+
+    def mean_of(case: str, name: str, metric: str) -> float:
+        value = scenarios[case][name][metric]["mean"]
+        return math.nan if value is None else float(value)
+
+    held_by_classical = [c for c in cases if any(scenarios[c][n]["successes"] == scenarios[c][n]["episodes"] for n in classical)]
+    best = min(classical, key=lambda name: results["controllers"][name][split_name]["score"]["iqm"])
+    best_score = results["controllers"][best][split_name]["score"]
+    for group, summary in groups.items():
+        seeds, aggregate = summary["seeds"], summary[split_name]
+        misses = {c: [n for n in seeds if scenarios[c][n]["successes"] < scenarios[c][n]["episodes"]] for c in held_by_classical}
+        misses = {case: names for case, names in misses.items() if names}
+        verdict: dict[str, Any] = {
+            "holds_where_classical_holds": {
+                "cases": len(held_by_classical),
+                "missed": misses,
+                "holds": not misses,
+            },
+            "scores_better_than_best_classical": {
+                "rl_iqm": aggregate["score"]["iqm"],
+                "rl_ci95": aggregate["score"]["ci95"],
+                "best_classical": best,
+                "classical_iqm": best_score["iqm"],
+                "classical_ci95": best_score["ci95"],
+                "holds": aggregate["score"]["ci95"][1] < best_score["ci95"][0],  # the intervals apart
+            },
+        }
+        present = [case for case in BIASED_SENSOR if case in cases]
+        if pd_name is not None and present:
+            rms = {case: over_seeds([mean_of(case, n, "rms_error_deg") for n in seeds]) for case in present}
+            pd_rms = {case: mean_of(case, pd_name, "rms_error_deg") for case in present}
+            verdict["tracks_biased_sensor_no_worse_than_pd"] = {
+                "rms_error_deg": rms,
+                "pd_rms_error_deg": pd_rms,
+                "holds": all(rms[case] <= pd_rms[case] for case in present),
+            }
+        steps = [case for case in EFFORT_STEPS if case in cases]
+        if pd_name is not None and len(steps) > 1:
+            moment = [over_seeds([mean_of(case, n, "peak_actuator_moment_n_m") for n in seeds]) for case in steps]
+            pd_moment = [mean_of(case, pd_name, "peak_actuator_moment_n_m") for case in steps]
+            verdict["effort_scales_with_command"] = {
+                "cases": steps,
+                "peak_actuator_moment_n_m": moment,
+                "pd_peak_actuator_moment_n_m": pd_moment,
+                "holds": bool(np.all(np.diff(moment) > 0) and moment[0] <= pd_moment[0]),  # rises (nan: no); small steps gently
+            }
+        verdicts[group] = verdict
+    return verdicts
+
+
+def verdicts_markdown(verdicts: dict[str, dict[str, Any]], split_name: str = "test") -> list[str]:
+    """The ``rl_verdicts`` as a Markdown section."""
+    if not verdicts:
+        return []
+    lines = [
+        f"## Does RL earn its place? Issue #14's bar on the {split_name} split, over training seeds",
+        "",
+        "| algorithm | check | measured | holds |",
+        "|---|---|---|---|",
+    ]
+    for group, verdict in verdicts.items():
+        held = verdict["holds_where_classical_holds"]
+        missed = "; ".join(
+            f"{case}: seed {', '.join(name.rsplit(' ', 1)[-1] for name in names)}" for case, names in held["missed"].items()
+        )
+        rows = [
+            (
+                "holds 60 s wherever a classical controller does",
+                f"{held['cases']} such cases; seeds failing: {missed or 'none'}",
+                held["holds"],
+            )
+        ]
+        score = verdict["scores_better_than_best_classical"]
+        rows.append(
+            (
+                "scores better than the best classical controller (95 % intervals apart)",
+                f"IQM {score['rl_iqm']:.3g} [{score['rl_ci95'][0]:.3g}, {score['rl_ci95'][1]:.3g}] against"
+                f" {score['best_classical']} {score['classical_iqm']:.3g} [{score['classical_ci95'][0]:.3g},"
+                f" {score['classical_ci95'][1]:.3g}]",
+                score["holds"],
+            )
+        )
+        if "tracks_biased_sensor_no_worse_than_pd" in verdict:
+            bias = verdict["tracks_biased_sensor_no_worse_than_pd"]
+            text = "; ".join(
+                f"{case.removeprefix('test/')}: RMS {rms:.3f} against PD's {bias['pd_rms_error_deg'][case]:.3f} deg"
+                for case, rms in bias["rms_error_deg"].items()
+            )
+            rows.append(("tracks a biased sensor no worse than PD", text, bias["holds"]))
+        if "effort_scales_with_command" in verdict:
+            effort = verdict["effort_scales_with_command"]
+            text = ", ".join(
+                f"{case.removeprefix('test/')}: {rl / 1e3:.2f} (PD {pd / 1e3:.2f})"
+                for case, rl, pd in zip(
+                    effort["cases"], effort["peak_actuator_moment_n_m"], effort["pd_peak_actuator_moment_n_m"], strict=True
+                )
+            )
+            rows.append(
+                (
+                    "scales its peak actuator moment with the command, at most PD's on the smallest step",
+                    f"kN m, {text}",
+                    effort["holds"],
+                )
+            )
+        for check, measured, holds in rows:
+            lines.append(f"| {group} | {check} | {measured} | {'yes' if holds else 'NO'} |")
+    return [*lines, ""]
+
+
 def observes(controller: Any) -> str:
     """What the controller observes, for the table (its ``observes`` attribute, else the RL default)."""
     return str(getattr(controller, "observes", "the sensed observation"))
@@ -576,6 +708,8 @@ def markdown_table(results: dict[str, Any], metrics: tuple[str, ...] = SHOWN) ->
         "",
         RATIONALE,
     ]
+    if "test" in results["splits"]:
+        lines += verdicts_markdown(rl_verdicts(results))
     for split, names in results["splits"].items():
         lines += [
             f"## {split} split ({len(names)} cases)",

@@ -194,3 +194,50 @@ def test_aggregate_whiskers_never_negative():
     whiskers = _whiskers(np.array([0.5, 1.0]), np.array([0.55, 0.9]), np.array([0.7, 1.0 - 1e-16]))
     assert whiskers.shape == (2, 2) and np.all(whiskers >= 0.0)
     assert whiskers[0, 0] == 0.0 and whiskers[1, 0] == pytest.approx(0.2) and whiskers[0, 1] == pytest.approx(0.1)
+
+
+def _verdict_results(rl_success: int, rl_rms: float, moments: list[float], rl_iqm: float) -> dict:
+    """A benchmark result with PD and one RL algorithm of two seeds on the cases rl_verdicts reads."""
+    from baselines.benchmark import BIASED_SENSOR, EFFORT_STEPS
+
+    cases = [*EFFORT_STEPS, *BIASED_SENSOR]
+    seeds = ["RL (PPO) seed 0", "RL (PPO) seed 1"]
+
+    def entry(successes: int, rms: float, moment: float) -> dict:
+        return {
+            "successes": successes,
+            "episodes": 20,
+            "rms_error_deg": {"mean": rms},
+            "peak_actuator_moment_n_m": {"mean": moment},
+        }
+
+    pd_moments = [2e3, 4e3, 8e3, 1e4]
+    scenarios = {
+        case: {
+            "PD (paper, Kp 2.8, Kd 0.9 s)": entry(20, 0.5, pd_moments[i] if i < 4 else 5e3),
+            **{seed: entry(rl_success, rl_rms, moments[i] if i < 4 else 5e3) for seed in seeds},
+        }
+        for i, case in enumerate(cases)
+    }
+    score = {"iqm": 0.09, "ci95": [0.085, 0.095]}
+    return {
+        "splits": {"test": cases},
+        "scenarios": scenarios,
+        "controllers": {"PD (paper, Kp 2.8, Kd 0.9 s)": {"test": {"score": score}}, **{s: {"test": {}} for s in seeds}},
+        "algorithms": {"RL (PPO)": {"seeds": seeds, "test": {"score": {"iqm": rl_iqm, "ci95": [rl_iqm - 0.01, rl_iqm + 0.01]}}}},
+    }
+
+
+def test_rl_verdicts_check_issue_14s_bar():
+    """Each of the four checks holds on a result that meets it and fails on one that misses it:
+    a failed episode where PD held all, a score interval overlapping PD's, a larger RMS error on
+    a biased sensor, and an effort that does not rise with the command (or exceeds PD's at 0.5 deg)."""
+    from baselines.benchmark import rl_verdicts, verdicts_markdown
+
+    good = rl_verdicts(_verdict_results(20, 0.45, [1e3, 2e3, 3e3, 5e3], 0.05))["RL (PPO)"]
+    assert all(check["holds"] for check in good.values())
+    bad = rl_verdicts(_verdict_results(19, 0.55, [3e3, 2e3, 3e3, 5e3], 0.09))["RL (PPO)"]
+    assert not any(check["holds"] for check in bad.values())
+    assert set(bad["holds_where_classical_holds"]["missed"]["test/fig15"]) == {"RL (PPO) seed 0", "RL (PPO) seed 1"}
+    text = "\n".join(verdicts_markdown({"RL (PPO)": bad}))
+    assert text.count("| NO |") == 4 and "seeds failing: test/step +0.5 deg: seed 0, 1" in text
