@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from baselines.benchmark import HORIZON_S, algorithm_aggregate, run_benchmark, write_outputs
+from baselines.benchmark import HORIZON_S, algorithm_aggregate, rl_verdicts, run_benchmark, write_outputs
 from baselines.filtered_pd import FilteredPDController
 from baselines.lqg import LQGController
 from baselines.pd import PDController
@@ -120,6 +120,8 @@ def run_benchmark_command(
     results = run_benchmark(chosen, splits, n_episodes, workers=workers, ray_address=ray_address)
     if rl_runs:
         results["algorithms"] = algorithm_summaries(results, chosen)
+        if "test" in results["splits"]:
+            results["rl_verdicts"] = rl_verdicts(results)  # issue #14's bar, also in benchmark.md
     paths = write_outputs(results, out_dir, json_path)
     for name in splits:
         for controller, summary in results["controllers"].items():
