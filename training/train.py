@@ -449,7 +449,9 @@ def _continue_validation_log(validation: Any, log: Path) -> None:
 
 
 def plot_learning_curve(out_dir: Path) -> Path | None:
-    """learning_curve.png from the EvalCallback's evaluations.npz (mean +/- std of eval return)."""
+    """learning_curve.png from the EvalCallback's evaluations.npz: for a run validated on the
+    score (metadata ``validation_reward``), the mean validation score per evaluation (lower is
+    better, log scale), else the mean +/- std of the validation return."""
     log = out_dir / "evaluations.npz"
     if not log.is_file():
         return None
@@ -460,13 +462,33 @@ def plot_learning_curve(out_dir: Path) -> Path | None:
 
     data = np.load(log)
     steps, returns = data["timesteps"], data["results"]
+    metadata_path = out_dir / "metadata.json"
+    metadata = json.loads(metadata_path.read_text()) if metadata_path.is_file() else {}
     fig, axis = plt.subplots(figsize=(7, 4))
-    mean, std = returns.mean(axis=1), returns.std(axis=1)
-    axis.plot(steps, mean, label="evaluation return (24 benchmark cases)")
-    axis.fill_between(steps, mean - std, mean + std, alpha=0.3)
+    if metadata.get("validation_reward") == VALIDATION_REWARD:
+        from flexlaunch_env.sim.core import make_config
+
+        config = load_config(Path(metadata["config"]), metadata["algo"])
+        episode_steps = make_config(**config["env_kwargs"]).max_steps
+        scores = -returns / episode_steps  # per episode: a return is minus the steps times the score
+        axis.plot(
+            steps, scores.mean(axis=1), marker="o", label=f"mean validation score ({returns.shape[1]} train-split episodes)"
+        )
+        axis.plot(steps, np.median(scores, axis=1), marker=".", linestyle="--", label="median")
+        best = int(np.argmax(returns.mean(axis=1)))
+        axis.scatter(
+            [steps[best]], [scores.mean(axis=1)[best]], s=120, facecolors="none", edgecolors="k", label="kept (best_model.zip)"
+        )
+        axis.set_yscale("log")
+        axis.set_ylabel("score: mean per-step cost (lower is better)")
+        axis.set_title(f"{metadata['algo'].upper()} seed {metadata['seed']}: validation on the train split")
+    else:
+        mean, std = returns.mean(axis=1), returns.std(axis=1)
+        axis.plot(steps, mean, label="evaluation return (24 benchmark cases)")
+        axis.fill_between(steps, mean - std, mean + std, alpha=0.3)
+        axis.set_ylabel("episode return")
     axis.set_xlabel("environment steps")
-    axis.set_ylabel("episode return")
-    axis.legend()
+    axis.legend(fontsize=8)
     fig.tight_layout()
     path = out_dir / "learning_curve.png"
     fig.savefig(path, dpi=110)
