@@ -415,65 +415,104 @@ BIASED_SENSOR = ("test/angle bias 0.5 deg", "test/rate bias 0.1 deg/s")
 PD_NAME_PREFIX = "PD ("
 
 
+MIN_SEEDS_FOR_A_VERDICT = 3  # fewer seeds: the interval over seeds says nothing about training luck
+
+
+def case_matrix_iqm(
+    by_scenario: dict[str, dict[str, Any]], names: list[str], resamples: int = BOOTSTRAP_RESAMPLES
+) -> dict[str, Any]:
+    """One estimator for an RL algorithm (``names``: its seeds) and a classical controller (one
+    name): the IQM of the (names x cases) matrix of per-case mean scores, and its 95 % interval
+    from a two-level bootstrap stratified by case: names resampled within each case, then each
+    picked name's episodes within that case. A classical controller's interval is then its
+    episode noise; an RL algorithm's holds seed and episode noise."""
+    rng = np.random.default_rng(0)
+    cases = list(by_scenario)
+    matrix = np.array([[by_scenario[case][name]["score"]["mean"] for case in cases] for name in names], dtype=float)
+    estimates = np.empty((resamples, len(names), len(cases)))
+    for column, case in enumerate(cases):
+        # per name, its case mean over episodes resampled with replacement: (resamples, names)
+        means = np.stack(
+            [
+                episodes[rng.integers(0, episodes.size, size=(resamples, episodes.size))].mean(axis=1)
+                for episodes in (np.asarray(by_scenario[case][name]["episode_scores"], dtype=float) for name in names)
+            ],
+            axis=1,
+        )
+        picks = rng.integers(0, len(names), size=(resamples, len(names)))  # names drawn within the case
+        estimates[:, :, column] = np.take_along_axis(means, picks, axis=1)
+    boot = scipy.stats.trim_mean(estimates.reshape(resamples, -1), 0.25, axis=1)  # iqm() per resample
+    low, high = np.percentile(boot, [2.5, 97.5])
+    return {"iqm": iqm(matrix), "ci95": [float(low), float(high)], "names": len(names)}
+
+
 def rl_verdicts(results: dict[str, Any], split_name: str = "test") -> dict[str, dict[str, Any]]:
     """Per RL algorithm of ``results["algorithms"]``, the four checks of issue #14 item 7 on the
-    split, each with what was measured and whether it holds."""
+    split, each with what was measured and whether it holds (None: not evaluable here, e.g. PD
+    holds no episode of the case, or the split lacks the cases). A seed with no successful
+    episode on a case has no tracking or effort metric there, and fails checks 3 and 4."""
     cases = results["splits"].get(split_name, [])
     scenarios = results["scenarios"]
     groups = results.get("algorithms", {})
     rl_names = {name for group in groups.values() for name in group["seeds"]}
     classical = [name for name in results["controllers"] if name not in rl_names]
+    if not cases or not classical or not groups:
+        return {}
     pd_name = next((name for name in classical if name.startswith(PD_NAME_PREFIX)), None)
-    verdicts: dict[str, dict[str, Any]] = {}
-
-    def over_seeds(values: list[float]) -> float:  # seeds with no successful episode have no metric (check 1 counts them)
-        finite = [value for value in values if math.isfinite(value)]
-        return float(scipy.stats.trim_mean(finite, 0.25)) if finite else math.nan
+    by_case = {case: scenarios[case] for case in cases}
 
     def mean_of(case: str, name: str, metric: str) -> float:
         value = scenarios[case][name][metric]["mean"]
         return math.nan if value is None else float(value)
 
+    def over_seeds(case: str, seeds: list[str], metric: str) -> float:  # nan if any seed has no successful episode
+        values = [mean_of(case, name, metric) for name in seeds]
+        return float(scipy.stats.trim_mean(values, 0.25)) if all(math.isfinite(v) for v in values) else math.nan
+
     held_by_classical = [c for c in cases if any(scenarios[c][n]["successes"] == scenarios[c][n]["episodes"] for n in classical)]
-    best = min(classical, key=lambda name: results["controllers"][name][split_name]["score"]["iqm"])
-    best_score = results["controllers"][best][split_name]["score"]
+    classical_scores = {name: case_matrix_iqm(by_case, [name]) for name in classical}
+    best = min(classical, key=lambda name: classical_scores[name]["iqm"])
+    verdicts: dict[str, dict[str, Any]] = {}
     for group, summary in groups.items():
-        seeds, aggregate = summary["seeds"], summary[split_name]
+        seeds = summary["seeds"]
         misses = {c: [n for n in seeds if scenarios[c][n]["successes"] < scenarios[c][n]["episodes"]] for c in held_by_classical}
         misses = {case: names for case, names in misses.items() if names}
+        score = case_matrix_iqm(by_case, seeds)
+        apart = score["ci95"][1] < classical_scores[best]["ci95"][0]
         verdict: dict[str, Any] = {
-            "holds_where_classical_holds": {
-                "cases": len(held_by_classical),
-                "missed": misses,
-                "holds": not misses,
-            },
+            "holds_where_classical_holds": {"cases": len(held_by_classical), "missed": misses, "holds": not misses},
             "scores_better_than_best_classical": {
-                "rl_iqm": aggregate["score"]["iqm"],
-                "rl_ci95": aggregate["score"]["ci95"],
+                "rl_iqm": score["iqm"],
+                "rl_ci95": score["ci95"],
+                "seeds": len(seeds),
                 "best_classical": best,
-                "classical_iqm": best_score["iqm"],
-                "classical_ci95": best_score["ci95"],
-                "holds": aggregate["score"]["ci95"][1] < best_score["ci95"][0],  # the intervals apart
+                "classical_iqm": classical_scores[best]["iqm"],
+                "classical_ci95": classical_scores[best]["ci95"],
+                "holds": bool(apart) if len(seeds) >= MIN_SEEDS_FOR_A_VERDICT else None,
             },
         }
         present = [case for case in BIASED_SENSOR if case in cases]
         if pd_name is not None and present:
-            rms = {case: over_seeds([mean_of(case, n, "rms_error_deg") for n in seeds]) for case in present}
+            rms = {case: over_seeds(case, seeds, "rms_error_deg") for case in present}
             pd_rms = {case: mean_of(case, pd_name, "rms_error_deg") for case in present}
             verdict["tracks_biased_sensor_no_worse_than_pd"] = {
                 "rms_error_deg": rms,
                 "pd_rms_error_deg": pd_rms,
-                "holds": all(rms[case] <= pd_rms[case] for case in present),
+                "holds": None
+                if any(math.isnan(value) for value in pd_rms.values())
+                else all(rms[case] <= pd_rms[case] for case in present),  # nan (a seed never held it) compares False
             }
         steps = [case for case in EFFORT_STEPS if case in cases]
         if pd_name is not None and len(steps) > 1:
-            moment = [over_seeds([mean_of(case, n, "peak_actuator_moment_n_m") for n in seeds]) for case in steps]
+            moment = [over_seeds(case, seeds, "peak_actuator_moment_n_m") for case in steps]
             pd_moment = [mean_of(case, pd_name, "peak_actuator_moment_n_m") for case in steps]
             verdict["effort_scales_with_command"] = {
                 "cases": steps,
                 "peak_actuator_moment_n_m": moment,
                 "pd_peak_actuator_moment_n_m": pd_moment,
-                "holds": bool(np.all(np.diff(moment) > 0) and moment[0] <= pd_moment[0]),  # rises (nan: no); small steps gently
+                "holds": None
+                if math.isnan(pd_moment[0])
+                else bool(np.all(np.diff(moment) > 0) and moment[0] <= pd_moment[0]),  # rises (nan: no); small steps gently
             }
         verdicts[group] = verdict
     return verdicts
@@ -485,6 +524,9 @@ def verdicts_markdown(verdicts: dict[str, dict[str, Any]], split_name: str = "te
         return []
     lines = [
         f"## Does RL earn its place? Issue #14's bar on the {split_name} split, over training seeds",
+        "",
+        "A check the run's cases cannot decide (a split without the biased-sensor or step cases, PD holding no"
+        " episode of a case, fewer seeds than the score check needs) reads 'not evaluable here'.",
         "",
         "| algorithm | check | measured | holds |",
         "|---|---|---|---|",
@@ -504,8 +546,10 @@ def verdicts_markdown(verdicts: dict[str, dict[str, Any]], split_name: str = "te
         score = verdict["scores_better_than_best_classical"]
         rows.append(
             (
-                "scores better than the best classical controller (95 % intervals apart)",
-                f"IQM {score['rl_iqm']:.3g} [{score['rl_ci95'][0]:.3g}, {score['rl_ci95'][1]:.3g}] against"
+                "scores better than the best classical controller (95 % intervals apart; IQM of per-case means,"
+                f" a bootstrap over seeds and episodes; needs >= {MIN_SEEDS_FOR_A_VERDICT} seeds)",
+                f"{score['seeds']} seed(s): IQM {score['rl_iqm']:.3g} [{score['rl_ci95'][0]:.3g},"
+                f" {score['rl_ci95'][1]:.3g}] against"
                 f" {score['best_classical']} {score['classical_iqm']:.3g} [{score['classical_ci95'][0]:.3g},"
                 f" {score['classical_ci95'][1]:.3g}]",
                 score["holds"],
@@ -534,7 +578,8 @@ def verdicts_markdown(verdicts: dict[str, dict[str, Any]], split_name: str = "te
                 )
             )
         for check, measured, holds in rows:
-            lines.append(f"| {group} | {check} | {measured} | {'yes' if holds else 'NO'} |")
+            shown = "not evaluable here" if holds is None else ("yes" if holds else "NO")
+            lines.append(f"| {group} | {check} | {measured} | {shown} |")
     return [*lines, ""]
 
 
@@ -708,8 +753,8 @@ def markdown_table(results: dict[str, Any], metrics: tuple[str, ...] = SHOWN) ->
         "",
         RATIONALE,
     ]
-    if "test" in results["splits"]:
-        lines += verdicts_markdown(rl_verdicts(results))
+    if "test" in results["splits"]:  # the verdicts the run stored (the JSON's), else computed from it
+        lines += verdicts_markdown(results.get("rl_verdicts") or rl_verdicts(results))
     for split, names in results["splits"].items():
         lines += [
             f"## {split} split ({len(names)} cases)",

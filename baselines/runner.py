@@ -50,6 +50,13 @@ def controllers(policy: Path | None, with_rl: bool, rl_runs: list[Path] | None =
     chosen = [controller_by_key(key, policy) for key in CONTROLLER_KEYS if key not in SHIPPED_POLICIES]
     if rl_runs:
         chosen += [rl_run_policy(run) for run in rl_runs]
+        from training.select import choose
+
+        groups: dict[str, list[Path]] = {}
+        for policy_of_run in chosen[-len(rl_runs) :]:
+            groups.setdefault(policy_of_run.group, []).append(policy_of_run.run)
+        for runs in groups.values():  # runs one group cannot rank (mixed validation rewards) fail here, before any flight
+            choose(runs)
     elif with_rl:
         chosen.append(controller_by_key("rl", policy))
     return chosen

@@ -133,6 +133,8 @@ def test_the_shipped_run_is_chosen_on_validation_and_seeds_are_aggregated(tmp_pa
     older = _fake_run(tmp_path / "older", 0, 4973.0, validation_reward="env")
     with pytest.raises(ValueError, match=r"validated on different rewards \(\['env', 'score'\]\)"):
         choose([*runs, older])  # an exp(-c) return against minus a score: no common scale
+    with pytest.raises(ValueError, match="validated on different rewards"):
+        controllers(None, True, [*runs, older])  # the benchmark refuses before flying anything
     chosen = controllers(None, True, runs)
     assert [c.name for c in chosen[-3:]] == ["RL (PPO) seed 0", "RL (PPO) seed 1", "RL (PPO) seed 2"]
     splits = {"test": {"test/fig8": {"preset": "fig8"}}}
@@ -196,48 +198,81 @@ def test_aggregate_whiskers_never_negative():
     assert whiskers[0, 0] == 0.0 and whiskers[1, 0] == pytest.approx(0.2) and whiskers[0, 1] == pytest.approx(0.1)
 
 
-def _verdict_results(rl_success: int, rl_rms: float, moments: list[float], rl_iqm: float) -> dict:
-    """A benchmark result with PD and one RL algorithm of two seeds on the cases rl_verdicts reads."""
+def _verdict_results(**change) -> dict:
+    """A benchmark result on the cases rl_verdicts reads, with PD and one RL algorithm of three
+    seeds that meets every check; ``change`` spoils one thing: ``fail`` (one RL episode of
+    fig15 fails), ``score`` (RL's per-episode score), ``rms`` (RL's RMS error), ``moments``
+    (RL's peak moment on the 0.5, 1, 2 and 4 deg steps), ``never`` (seed 2 holds no episode of
+    the angle-bias case), ``pd_never`` (PD holds no episode of it), ``seeds``."""
     from baselines.benchmark import BIASED_SENSOR, EFFORT_STEPS
 
     cases = [*EFFORT_STEPS, *BIASED_SENSOR]
-    seeds = ["RL (PPO) seed 0", "RL (PPO) seed 1"]
+    seeds = [f"RL (PPO) seed {k}" for k in range(change.get("seeds", 3))]
+    rng = np.random.default_rng(1)
 
-    def entry(successes: int, rms: float, moment: float) -> dict:
+    def entry(successes: int, score: float, rms: float, moment: float) -> dict:
+        scores = score + 0.001 * rng.standard_normal(20)
+        if successes == 0:
+            rms, moment = math.nan, math.nan
         return {
             "successes": successes,
             "episodes": 20,
-            "rms_error_deg": {"mean": rms},
-            "peak_actuator_moment_n_m": {"mean": moment},
+            "episode_scores": scores.tolist(),
+            "score": {"mean": float(scores.mean())},
+            "rms_error_deg": {"mean": None if math.isnan(rms) else rms},
+            "peak_actuator_moment_n_m": {"mean": None if math.isnan(moment) else moment},
         }
 
-    pd_moments = [2e3, 4e3, 8e3, 1e4]
-    scenarios = {
-        case: {
-            "PD (paper, Kp 2.8, Kd 0.9 s)": entry(20, 0.5, pd_moments[i] if i < 4 else 5e3),
-            **{seed: entry(rl_success, rl_rms, moments[i] if i < 4 else 5e3) for seed in seeds},
-        }
-        for i, case in enumerate(cases)
-    }
-    score = {"iqm": 0.09, "ci95": [0.085, 0.095]}
+    pd_moments, rl_moments = [2e3, 4e3, 8e3, 1e4], change.get("moments", [1e3, 2e3, 3e3, 5e3])
+    scenarios = {}
+    for i, case in enumerate(cases):
+        pd_held = 0 if change.get("pd_never") and case == BIASED_SENSOR[0] else 20
+        scenarios[case] = {"PD (paper, Kp 2.8, Kd 0.9 s)": entry(pd_held, 0.09, 0.5, pd_moments[i] if i < 4 else 5e3)}
+        for k, seed in enumerate(seeds):
+            held = 19 if change.get("fail") and case == "test/fig15" and k == 0 else 20
+            held = 0 if change.get("never") and case == BIASED_SENSOR[0] and k == 2 else held
+            moment = rl_moments[i] if i < 4 else 5e3
+            scenarios[case][seed] = entry(held, change.get("score", 0.05), change.get("rms", 0.45), moment)
     return {
         "splits": {"test": cases},
         "scenarios": scenarios,
-        "controllers": {"PD (paper, Kp 2.8, Kd 0.9 s)": {"test": {"score": score}}, **{s: {"test": {}} for s in seeds}},
-        "algorithms": {"RL (PPO)": {"seeds": seeds, "test": {"score": {"iqm": rl_iqm, "ci95": [rl_iqm - 0.01, rl_iqm + 0.01]}}}},
+        "controllers": {name: {} for name in scenarios[cases[0]]},
+        "algorithms": {"RL (PPO)": {"seeds": seeds}},
     }
 
 
-def test_rl_verdicts_check_issue_14s_bar():
-    """Each of the four checks holds on a result that meets it and fails on one that misses it:
-    a failed episode where PD held all, a score interval overlapping PD's, a larger RMS error on
-    a biased sensor, and an effort that does not rise with the command (or exceeds PD's at 0.5 deg)."""
+CHECKS = (
+    "holds_where_classical_holds",
+    "scores_better_than_best_classical",
+    "tracks_biased_sensor_no_worse_than_pd",
+    "effort_scales_with_command",
+)
+
+
+@pytest.mark.parametrize(
+    ("change", "failed", "undecided"),
+    [
+        ({}, set(), set()),
+        ({"fail": True}, {"holds_where_classical_holds"}, set()),
+        ({"score": 0.09}, {"scores_better_than_best_classical"}, set()),  # as good as PD: intervals overlap
+        ({"rms": 0.55}, {"tracks_biased_sensor_no_worse_than_pd"}, set()),
+        ({"moments": [1e3, 3e3, 2e3, 5e3]}, {"effort_scales_with_command"}, set()),  # not rising
+        ({"moments": [2.5e3, 3e3, 4e3, 5e3]}, {"effort_scales_with_command"}, set()),  # above PD at 0.5 deg
+        # a seed that never held a case PD holds: check 1 says so, and check 3 has no RMS for it
+        ({"never": True}, {"holds_where_classical_holds", "tracks_biased_sensor_no_worse_than_pd"}, set()),
+        ({"pd_never": True}, set(), {"tracks_biased_sensor_no_worse_than_pd"}),
+        ({"seeds": 2}, set(), {"scores_better_than_best_classical"}),
+    ],
+)
+def test_rl_verdicts_check_issue_14s_bar(change, failed, undecided):
+    """Each of the four checks fails on the one thing that breaks it, and only then; a check the
+    cases cannot decide (PD never held the case, fewer than 3 seeds) is None, not a verdict."""
     from baselines.benchmark import rl_verdicts, verdicts_markdown
 
-    good = rl_verdicts(_verdict_results(20, 0.45, [1e3, 2e3, 3e3, 5e3], 0.05))["RL (PPO)"]
-    assert all(check["holds"] for check in good.values())
-    bad = rl_verdicts(_verdict_results(19, 0.55, [3e3, 2e3, 3e3, 5e3], 0.09))["RL (PPO)"]
-    assert not any(check["holds"] for check in bad.values())
-    assert set(bad["holds_where_classical_holds"]["missed"]["test/fig15"]) == {"RL (PPO) seed 0", "RL (PPO) seed 1"}
-    text = "\n".join(verdicts_markdown({"RL (PPO)": bad}))
-    assert text.count("| NO |") == 4 and "seeds failing: test/step +0.5 deg: seed 0, 1" in text
+    verdict = rl_verdicts(_verdict_results(**change))["RL (PPO)"]
+    assert {check for check in CHECKS if verdict[check]["holds"] is False} == failed
+    assert {check for check in CHECKS if verdict[check]["holds"] is None} == undecided
+    text = "\n".join(verdicts_markdown({"RL (PPO)": verdict}))
+    assert text.count("| NO |") == len(failed) and text.count("| not evaluable here |") == len(undecided)
+    if change.get("fail"):
+        assert "seeds failing: test/fig15: seed 0" in text

@@ -146,7 +146,8 @@ def test_an_interrupted_run_resumes_from_its_checkpoint(tmp_path, algo):
 
         statistics = pickle.load(file)
     assert isinstance(statistics, VecNormalize) and not statistics.norm_obs
-    assert statistics.ret_rms.count > newest[1] - metadata["resumed_from_steps"]  # counted across both parts
+    # counted across both parts (a fresh scale would hold only the steps since the resume; it starts at 1e-4)
+    assert statistics.ret_rms.count == pytest.approx(newest[1], abs=1)
 
 
 @pytest.mark.parametrize("value", ["0", "-5"])
@@ -175,34 +176,48 @@ def test_the_shipped_config_is_the_default_from_any_folder(tmp_path, monkeypatch
     assert "final_model.zip" in out and "best_model.zip" not in out
 
 
-@pytest.mark.parametrize("horizon_s", [20.0, 0.5])  # a push that diverges at 1.7 s; a flight too short to
-def test_validation_return_is_minus_steps_times_the_benchmark_score(horizon_s):
-    """An evaluation env's episode return (the "score" validation reward, on which the best model
-    is kept) equals minus the steps times ``run_episodes``' score of the same seeded episode,
-    both for an episode that diverges (each unflown step at c_fail) and one that flies to the end."""
+def test_validation_return_is_minus_steps_times_the_benchmark_score():
+    """An evaluation env's episode return as the EvalCallback reads it (VecMonitor's
+    ``info["episode"]["r"]``, the "score" validation reward, reward scaling on) equals minus the
+    steps times ``run_episodes``' score of the same seeded episode, for each case of a two-case
+    mixture: one that diverges (each unflown step at c_fail) and one that flies to the end, under
+    an action that changes every step (so the rate term's previous action counts)."""
     from baselines.benchmark import run_episodes
     from training.train import build_env
 
-    class Push:
-        name = "push"
+    class Wobble:
+        """0.3 + 0.2 sin(step): the same sequence in both envs."""
+
+        name = "wobble"
+
+        def __init__(self) -> None:
+            self.step = 0
 
         def predict(self, observation, state=None, episode_start=None, deterministic=True):
-            return np.full((len(observation), 1), 0.3, dtype=np.float32), state
+            action = np.full((len(observation), 1), 0.3 + 0.2 * np.sin(self.step), dtype=np.float32)
+            self.step += 1
+            return action, state
 
-    case = {"preset": "fig15"}
-    batch = run_episodes(Push(), case, 1, 7, horizon_s=horizon_s, keep_trace=False, linear=False)
-    env = build_env([{**case, "episode_length_s": horizon_s}], 1, 1, 7, reward="env", evaluation=True)
-    env.seed(7)
+    seed, horizons_s = 7, (4.0, 0.5)  # the push diverges the first within 2 s; the second ends before it can
+    cases = [{"preset": "fig15"}, {"preset": "fig8", "turbulence": "none", "pitch_command_deg": 0.5}]
+    mixture = [{**case, "episode_length_s": horizon} for case, horizon in zip(cases, horizons_s, strict=True)]
+    env = build_env(mixture, 1, 1, seed, evaluation=True, normalize_reward=True)
+    env.seed(seed)
     env.reset()
-    steps, total, done = round(horizon_s / 0.01), 0.0, np.array([False])
-    for _ in range(steps):
-        _, reward, done, _ = env.step(np.array([[0.3]], dtype=np.float32))
-        total += float(reward[0])
-        if done[0]:
-            break
-    assert done[0]
-    assert np.isnan(batch.failure_time_s[0]) == (horizon_s < 1.0)  # the long one diverged, the short one did not
-    assert total == pytest.approx(-steps * float(batch.score[0]), rel=1e-6)
+    returns: dict[int, float] = {}
+    driver = Wobble()
+    for _ in range(round(max(horizons_s) / 0.01)):
+        action, _ = driver.predict(np.zeros((2, 4)))
+        _, _, done, infos = env.step(action)
+        for row in np.nonzero(done)[0]:
+            returns.setdefault(int(row), float(infos[row]["episode"]["r"]))
+    assert sorted(returns) == [0, 1]
+    ended = []
+    for row, (case, horizon) in enumerate(zip(cases, horizons_s, strict=True)):  # sub-env i: seed + i, as run_episodes'
+        batch = run_episodes(Wobble(), case, 1, seed + row, horizon_s=horizon, keep_trace=False, linear=False)
+        assert returns[row] == pytest.approx(-round(horizon / 0.01) * float(batch.score[0]), rel=1e-5)
+        ended.append(not np.isnan(batch.failure_time_s[0]))
+    assert ended == [True, False]  # one diverged, one flew to its end
 
 
 def test_training_rewards_never_pay_for_ending_an_episode():

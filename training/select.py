@@ -30,9 +30,13 @@ def training_seed(run_dir: Path) -> int:
     return int(json.loads((Path(run_dir) / "metadata.json").read_text())["seed"])
 
 
+def _metadata(run_dir: Path) -> dict:
+    return dict(json.loads((Path(run_dir) / "metadata.json").read_text()))
+
+
 def _validation_kind(run_dir: Path) -> str:
     """What a run's validation scored: "score", or the env's reward for runs from before the key."""
-    return str(json.loads((Path(run_dir) / "metadata.json").read_text()).get("validation_reward", "env"))
+    return str(_metadata(run_dir).get("validation_reward", "env"))
 
 
 def choose(run_dirs: list[Path]) -> Path:
@@ -42,16 +46,10 @@ def choose(run_dirs: list[Path]) -> Path:
     kinds = {_validation_kind(run) for run in run_dirs}
     if len(kinds) > 1:  # an exp(-c) return and minus a score are not on one scale
         raise ValueError(f"the runs were validated on different rewards ({sorted(kinds)}): choose among runs of one kind")
+    lengths = {_metadata(run).get("validation_episode_steps") for run in run_dirs}
+    if len(lengths) > 1:  # a return is minus the steps times the score: episodes of other lengths do not compare
+        raise ValueError(f"the runs' validation episodes differ in length ({sorted(map(str, lengths))} steps)")
     return max(run_dirs, key=lambda run: (validation_return(run), -training_seed(run)))
-
-
-def _episode_steps(metadata: dict) -> int:
-    """The steps of one validation episode of a run: its config's episode length over dt."""
-    from flexlaunch_env.sim.core import make_config
-    from training.train import load_config
-
-    config = load_config(Path(metadata["config"]), metadata["algo"])
-    return int(make_config(**config["env_kwargs"]).max_steps)
 
 
 def runs_table(run_dirs: list[Path]) -> str:
@@ -66,7 +64,8 @@ def runs_table(run_dirs: list[Path]) -> str:
     for run in sorted(run_dirs, key=training_seed):
         metadata = json.loads((Path(run) / "metadata.json").read_text())
         best = validation_return(run)
-        as_score = f"{-best / _episode_steps(metadata):.3g}" if metadata.get("validation_reward") == "score" else "-"
+        steps = metadata.get("validation_episode_steps")
+        as_score = f"{-best / steps:.3g}" if metadata.get("validation_reward") == "score" and steps else "-"
         lines.append(
             f"| {Path(run).name} | {metadata['seed']} | {metadata['timesteps']} | {metadata['wall_time_s']:.0f} |"
             f" {metadata.get('reward', 'env')} | {best:.4g} | {as_score} | {'yes' if run == shipped else ''} |"

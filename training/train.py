@@ -129,6 +129,8 @@ def load_config(path: Path, algo: str) -> dict[str, Any]:
         raise ValueError(f"{path}: missing key(s) {missing}")
     if config["algo"] != algo:
         raise ValueError(f"{path} is a {config['algo']!r} config, not {algo!r}")
+    if not isinstance(config["hyperparams"], dict) or "gamma" not in config["hyperparams"]:
+        raise ValueError(f"{path}: hyperparams.gamma is required (the training reward and its scaling read it)")
     if not isinstance(config["normalize_reward"], bool):
         raise ValueError(f"{path}: normalize_reward must be true or false, got {config['normalize_reward']!r}")
     if config["reward"] not in TRAINING_REWARDS:
@@ -181,6 +183,13 @@ def _vec_wrappers():
             return observation, shaped, done, infos
 
     return ScaledObservation, TrainingReward
+
+
+def validation_episode_steps(config: dict[str, Any]) -> int:
+    """The steps of one validation episode under a training config: its episode length over dt."""
+    from flexlaunch_env.sim.core import make_config
+
+    return int(make_config(**config["env_kwargs"]).max_steps)
 
 
 def build_env(
@@ -277,7 +286,7 @@ def train(
     scenarios = training_mixture(config["dispersion"], **config["env_kwargs"])
     if progress:
         print(f"building the {len(scenarios)} training cases' model pools ({n_envs} envs)", flush=True)
-    gamma = float(config["hyperparams"].get("gamma", 0.99))  # SB3's default for PPO and SAC
+    gamma = float(config["hyperparams"]["gamma"])  # required (load_config): the training reward reads it too
     env = build_env(
         scenarios, config["envs_per_scenario"], config["frame_stack"], seed, config["reward"], gamma, config["normalize_reward"]
     )
@@ -302,8 +311,13 @@ def train(
         if algo == "sac" and buffer.is_file():
             model.load_replay_buffer(buffer)
         scaling = checkpoint[0].parent / f"{CHECKPOINT_PREFIX}_vecnormalize_{checkpoint[1]}_steps.pkl"
-        if config["normalize_reward"] and scaling.is_file():  # the reward scale's running statistics carry over
+        if config["normalize_reward"]:  # the reward scale's running statistics carry over
             from stable_baselines3.common.vec_env import VecNormalize
+
+            if not scaling.is_file():
+                raise ValueError(
+                    f"cannot resume with normalize_reward: {scaling} (the reward scale at the checkpoint) is missing"
+                )
 
             normalizer = model.get_vec_normalize_env()
             assert normalizer is not None
@@ -364,6 +378,7 @@ def train(
         "reward": config["reward"],
         "normalize_reward": bool(config["normalize_reward"]),
         "validation_reward": VALIDATION_REWARD,
+        "validation_episode_steps": validation_episode_steps(config),
         "observation_scale": OBSERVATION_SCALE.tolist(),
         "command": " ".join(["flexlaunch", "train", *sys.argv[2:]]) if sys.argv[1:2] == ["train"] else " ".join(sys.argv),
         "python": platform.python_version(),
@@ -466,10 +481,7 @@ def plot_learning_curve(out_dir: Path) -> Path | None:
     metadata = json.loads(metadata_path.read_text()) if metadata_path.is_file() else {}
     fig, axis = plt.subplots(figsize=(7, 4))
     if metadata.get("validation_reward") == VALIDATION_REWARD:
-        from flexlaunch_env.sim.core import make_config
-
-        config = load_config(Path(metadata["config"]), metadata["algo"])
-        episode_steps = make_config(**config["env_kwargs"]).max_steps
+        episode_steps = metadata["validation_episode_steps"]
         scores = -returns / episode_steps  # per episode: a return is minus the steps times the score
         axis.plot(
             steps, scores.mean(axis=1), marker="o", label=f"mean validation score ({returns.shape[1]} train-split episodes)"
