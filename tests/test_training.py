@@ -71,7 +71,7 @@ def test_config_validation(tmp_path):
 
 
 def test_shipped_policy_flies_the_paper_step():
-    """The shipped policy (seed 0 of five, trained on FlexLaunch-v2, 60 s episodes)
+    """The shipped policy (the run of five the validation rule ships, FlexLaunch-v2, 60 s episodes)
     holds the paper's 2 deg step with gyros and spring-mass sloshing, no turbulence, for 10 s
     (measured: within 0.06 deg over the last 3 s), and each env of a batch gets the action it
     would get alone, to float32 round-off (its frame stack is per env)."""
