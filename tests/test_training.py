@@ -260,12 +260,26 @@ def test_config_reward_is_checked(tmp_path):
 @pytest.mark.parametrize("path", sorted((CONFIGS / "variants").glob("*.yaml")), ids=lambda path: path.stem)
 def test_tried_variants_still_load(path):
     """Each variant config recorded in training/configs/variants loads as it is (so the
-    README's commands that retrain it still run) and differs from its shipped config only in the
-    training reward and its scaling."""
+    README's commands that retrain it still run) and differs from its shipped config in the
+    training reward, its scaling or one hyperparameter, nothing else."""
     algo = path.stem.split("_")[0]
     variant, shipped = load_config(path, algo), load_config(CONFIGS / f"{algo}.yaml", algo)
     differing = {key for key in shipped if variant[key] != shipped[key]}
-    assert differing and differing <= {"reward", "normalize_reward"}
+    changed = {key for key in shipped["hyperparams"] if variant["hyperparams"][key] != shipped["hyperparams"][key]}
+    assert differing and differing <= {"reward", "normalize_reward", "hyperparams"} and len(changed) <= 1
+
+
+def test_linear_schedules_in_the_zoo_notation():
+    """hyperparams "lin_<value>" becomes SB3's schedule from value (progress remaining 1) to 0;
+    a number passes through; any other string names the two forms."""
+    from training.train import hyperparameters
+
+    chosen = hyperparameters({"learning_rate": "lin_3e-4", "clip_range": 0.2, "gamma": 0.995})
+    assert chosen["learning_rate"](1.0) == pytest.approx(3e-4) and chosen["learning_rate"](0.25) == pytest.approx(7.5e-5)
+    assert chosen["clip_range"] == 0.2 and chosen["gamma"] == 0.995
+    for bad in ("lin_", "lin_-1", "cosine_3e-4", "lin_nan"):
+        with pytest.raises(ValueError, match="give a positive number or 'lin_<positive number>'"):
+            hyperparameters({"learning_rate": bad})
 
 
 def test_runs_of_a_variant_config_are_named_by_it(tmp_path):

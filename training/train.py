@@ -131,6 +131,7 @@ def load_config(path: Path, algo: str) -> dict[str, Any]:
         raise ValueError(f"{path} is a {config['algo']!r} config, not {algo!r}")
     if not isinstance(config["hyperparams"], dict) or "gamma" not in config["hyperparams"]:
         raise ValueError(f"{path}: hyperparams.gamma is required (the training reward and its scaling read it)")
+    hyperparameters(config["hyperparams"])  # a bad schedule fails here, before any env is built
     if not isinstance(config["normalize_reward"], bool):
         raise ValueError(f"{path}: normalize_reward must be true or false, got {config['normalize_reward']!r}")
     if config["reward"] not in TRAINING_REWARDS:
@@ -183,6 +184,28 @@ def _vec_wrappers():
             return observation, shaped, done, infos
 
     return ScaledObservation, TrainingReward
+
+
+SCHEDULED = ("learning_rate", "clip_range")  # rl-baselines3-zoo's "lin_<value>": linear from value to 0
+
+
+def hyperparameters(given: dict[str, Any]) -> dict[str, Any]:
+    """The config's hyperparams for SB3, a "lin_<value>" learning rate or clip range as the
+    linear schedule from value to 0 over training (rl-baselines3-zoo's notation); any other
+    string there is an error naming the two forms."""
+    chosen = dict(given)
+    for name in SCHEDULED:
+        value = chosen.get(name)
+        if isinstance(value, str):
+            start = value.removeprefix("lin_")
+            try:
+                initial = float(start) if value.startswith("lin_") else math.nan
+            except ValueError:
+                initial = math.nan
+            if not math.isfinite(initial) or initial <= 0:
+                raise ValueError(f"hyperparams.{name} = {value!r}: give a positive number or 'lin_<positive number>'")
+            chosen[name] = lambda progress_remaining, initial=initial: progress_remaining * initial  # SB3: 1 -> 0
+    return chosen
 
 
 def validation_episode_steps(config: dict[str, Any]) -> int:
@@ -335,7 +358,7 @@ def train(
             device="cpu",
             policy_kwargs=config["policy_kwargs"],
             verbose=0,
-            **config["hyperparams"],
+            **hyperparameters(config["hyperparams"]),
         )
     model.set_logger(configure(str(out_dir), ["csv"]))
     assert env.num_envs == n_envs
