@@ -20,7 +20,7 @@ FlexLaunch-v2:
     n_epochs: 10
     gamma: 0.995  # a 2 s horizon at 100 Hz (0.99: 1 s, shorter than the rigid loop's time constant)
     gae_lambda: 0.95
-    learning_rate: 3.0e-4
+    learning_rate: 3.0e-4  # as it was run: constant (the shipped config's decays linearly since)
     clip_range: 0.2
     ent_coef: 0.0
     max_grad_norm: 0.5

@@ -1,6 +1,7 @@
 # A variant tried for issue #14 (training/runs/README.md), against the shipped training/configs/ppo.yaml:
-# the learning rate decays linearly to 0 (rl-baselines3-zoo's lin_3e-4), against the late
-# instability of the validation curves.
+# a constant learning rate. Five seeds of it were the shipped runs before the linear decay
+# (git history of training/runs): test split 500, 426, 460, 498 and 500 of 500 episodes, IQM over
+# seeds 0.125; seeds 1 and 2 failed the large and the rate-limited steps.
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
@@ -20,7 +21,7 @@ FlexLaunch-v2:
     n_epochs: 10
     gamma: 0.995  # a 2 s horizon at 100 Hz (0.99: 1 s, shorter than the rigid loop's time constant)
     gae_lambda: 0.95
-    learning_rate: lin_3.0e-4
+    learning_rate: 3.0e-4
     clip_range: 0.2
     ent_coef: 0.0
     max_grad_norm: 0.5
