@@ -87,6 +87,11 @@ class FlexLaunchSB3VecEnv(VecEnv):
         return self._failure_cost.copy()
 
     @property
+    def step_terminated(self) -> np.ndarray:
+        """Per env, whether the last step ended its episode by divergence or break-up (not by time)."""
+        return self._last_terminated.copy()
+
+    @property
     def unflown_steps(self) -> np.ndarray:
         """Per env, the steps of its episode that the last step's termination left unflown, the
         terminating step included (0 where it did not terminate): what the benchmark's score

@@ -171,12 +171,11 @@ def _vec_wrappers():
 
         def step_wait(self):
             observation, reward, done, infos = self.venv.step_wait()
-            terminated = np.array([bool(info.get("termination")) for info in infos])
             shaped = shaped_reward(
                 self.kind,
                 reward,
                 self.venv.step_costs,
-                terminated,
+                self.venv.step_terminated,
                 self.gamma,
                 self.venv.failure_costs,
                 self.venv.unflown_steps,
