@@ -26,12 +26,12 @@ def validation_return(run_dir: Path) -> float:
     return float(np.max(results.mean(axis=1)))
 
 
-def training_seed(run_dir: Path) -> int:
-    return int(json.loads((Path(run_dir) / "metadata.json").read_text())["seed"])
-
-
 def _metadata(run_dir: Path) -> dict:
     return dict(json.loads((Path(run_dir) / "metadata.json").read_text()))
+
+
+def training_seed(run_dir: Path) -> int:
+    return int(_metadata(run_dir)["seed"])
 
 
 def _validation_kind(run_dir: Path) -> str:
@@ -62,10 +62,10 @@ def runs_table(run_dirs: list[Path]) -> str:
         "|---|---:|---:|---:|---|---:|---:|---|",
     ]
     for run in sorted(run_dirs, key=training_seed):
-        metadata = json.loads((Path(run) / "metadata.json").read_text())
+        metadata = _metadata(run)
         best = validation_return(run)
         steps = metadata.get("validation_episode_steps")
-        as_score = f"{-best / steps:.3g}" if metadata.get("validation_reward") == "score" and steps else "-"
+        as_score = f"{-best / steps:.3g}" if _validation_kind(run) == "score" and steps else "-"
         lines.append(
             f"| {Path(run).name} | {metadata['seed']} | {metadata['timesteps']} | {metadata['wall_time_s']:.0f} |"
             f" {metadata.get('reward', 'env')} | {best:.4g} | {as_score} | {'yes' if run == shipped else ''} |"
