@@ -37,7 +37,7 @@ import scipy.stats
 from flexlaunch_env.env import FlexLaunchVectorEnv, bind_controller
 from flexlaunch_env.sim import task
 from flexlaunch_env.sim.config import make_config
-from flexlaunch_env.sim.scenarios import figure_cases
+from flexlaunch_env.sim.scenarios import TRAINING_DISTRIBUTION, figure_cases
 from flexlaunch_env.sim.turbulence import sigma_w_for
 
 SETTLING_BAND = 0.05  # settled when |theta_cmd - theta| stays within 5 % of the step
@@ -465,9 +465,11 @@ def rl_verdicts(results: dict[str, Any], split_name: str = "test") -> dict[str, 
         value = scenarios[case][name][metric]["mean"]
         return math.nan if value is None else float(value)
 
-    def over_seeds(case: str, seeds: list[str], metric: str) -> float:  # nan if any seed has no successful episode
-        values = [mean_of(case, name, metric) for name in seeds]
+    def over_seeds_of(values: list[float]) -> float:  # the IQM over seeds; nan if any seed's value is
         return float(scipy.stats.trim_mean(values, 0.25)) if all(math.isfinite(v) for v in values) else math.nan
+
+    def over_seeds(case: str, seeds: list[str], metric: str) -> float:  # nan if any seed has no successful episode
+        return over_seeds_of([mean_of(case, name, metric) for name in seeds])
 
     held_by_classical = [c for c in cases if any(scenarios[c][n]["successes"] == scenarios[c][n]["episodes"] for n in classical)]
     classical_scores = {name: case_matrix_iqm(by_case, [name]) for name in classical}
@@ -477,10 +479,20 @@ def rl_verdicts(results: dict[str, Any], split_name: str = "test") -> dict[str, 
         seeds = summary["seeds"]
         misses = {c: [n for n in seeds if scenarios[c][n]["successes"] < scenarios[c][n]["episodes"]] for c in held_by_classical}
         misses = {case: names for case, names in misses.items() if names}
+        # the issue's "IQM over seeds": the trimmed mean of the seeds' success rates must be the
+        # classical controller's 1 (with 5 seeds one seed may miss; with 3, none)
+        rates = {c: over_seeds_of([scenarios[c][n]["successes"] / scenarios[c][n]["episodes"] for n in seeds]) for c in misses}
+        short = {case: rate for case, rate in rates.items() if rate < 1.0}
         score = case_matrix_iqm(by_case, seeds)
         apart = score["ci95"][1] < classical_scores[best]["ci95"][0]
         verdict: dict[str, Any] = {
-            "holds_where_classical_holds": {"cases": len(held_by_classical), "missed": misses, "holds": not misses},
+            "holds_where_classical_holds": {
+                "cases": len(held_by_classical),
+                "missed": misses,
+                "iqm_success_rate_below_1": short,
+                "every_seed_holds": not misses,
+                "holds": not short,
+            },
             "scores_better_than_best_classical": {
                 "rl_iqm": score["iqm"],
                 "rl_ci95": score["ci95"],
@@ -536,10 +548,12 @@ def verdicts_markdown(verdicts: dict[str, dict[str, Any]], split_name: str = "te
         missed = "; ".join(
             f"{case}: seed {', '.join(name.rsplit(' ', 1)[-1] for name in names)}" for case, names in held["missed"].items()
         )
+        short = "; ".join(f"{case}: {rate:.2f}" for case, rate in held["iqm_success_rate_below_1"].items())
         rows = [
             (
-                "holds 60 s wherever a classical controller does",
-                f"{held['cases']} such cases; seeds failing: {missed or 'none'}",
+                "holds 60 s wherever a classical controller does (IQM over seeds of the success rate 1 on each such case)",
+                f"{held['cases']} such cases; IQM over seeds below 1: {short or 'none'}; seeds failing an episode:"
+                f" {missed or 'none'}",
                 held["holds"],
             )
         ]
@@ -662,30 +676,34 @@ def benchmark_case(
     return summarise(batch), (_decimated(batch.trace) if keep_trace else None)
 
 
-RATIONALE = """\
+_STEP_MAX_DEG = TRAINING_DISTRIBUTION["random_step_max_deg"]
+RATIONALE = f"""\
 ## The splits, and why
 
-**train** is all that training may draw from: the 24 cases of the matrix {rigid, flexible,
-flexible + sloshing (the paper's lowered-stiffness method), flexible + spring-mass sloshing} x
-{ideal centre-of-mass sensors, gyros at the vehicle file's 21.5 m} x {no, moderate (1.73 m/s),
-severe (6 m/s) turbulence}, each with random steps (uniform +/-4 deg, onsets 0-2 s) on a pool of
+**train** is all that training may draw from: the 24 cases of the matrix {{rigid, flexible,
+flexible + sloshing (the paper's lowered-stiffness method), flexible + spring-mass sloshing}} x
+{{ideal centre-of-mass sensors, gyros at the vehicle file's 21.5 m}} x {{no, moderate (1.73 m/s),
+severe (6 m/s) turbulence}}, each with random steps (uniform +/-{_STEP_MAX_DEG:g} deg, onsets 0-2 s) on a pool of
 16 dispersed models (dispersion 1: qbar +/-20 %, thrust +/-10 %, C_Na +/-10 %, C_ma +/-20 %,
 Young's moduli +/-20 %, servo frequency +/-10 %, structural damping x2^+/-1; pool seed 0).
 Training's periodic evaluation, on which a policy is chosen, flies these cases on seeds of its
 own: the validation part of train. Here the train split measures in-distribution performance.
+The steps reach +/-{_STEP_MAX_DEG:g} deg so that the test split's 4 and 5 deg steps lie inside the draws
+rather than at their edge. Neither PD nor the LQG holds a {_STEP_MAX_DEG:g} deg step in every case (the
+LQG fails some with the paper's sloshing, PD all of them), so the train split is harder for the
+classical controllers than the test split.
 
 **test** holds cases training never flies as such, for 60 s: what a flight-control engineer
 checks before trusting a law tuned on the train set, on the default vehicle (flexible,
 spring-mass sloshing, gyros at 21.5 m, moderate turbulence, nominal model) unless a case says
-otherwise. Ten of them lie inside the support of training's draws: the figure cases and the
-steps of +0.5, +1, +4, -2 and -4 deg, fixed steps within training's +/-4 deg on the nominal
-model, which every training pool holds as member 0 (drawn on 1 reset in 16); they measure what
-the old fixed-step table measured, over 60 s. All other test cases lie outside it:
-- the paper's 2 deg step on its figure cases (Figs. 8, 9, 10, 13, 15), nominal models;
-- command shapes: steps of +0.5 and +1 deg (precision, small-signal limit cycles), +4 and
-  +5 deg (saturation; 5 deg lies beyond training's +/-4), -2 and -4 deg (symmetry), a 2 deg/s
-  ramp to 4 deg (a guidance-like command, as a 0.1 deg staircase) and a +/-2 deg doublet (a
-  reversal);
+otherwise. Eleven of them lie inside the support of training's draws: the paper's 2 deg step on
+its figure cases (Figs. 8, 9, 10, 13, 15) and the steps of +0.5, +1, +4, +5, -2 and -4 deg,
+fixed steps within training's +/-{_STEP_MAX_DEG:g} deg on the nominal model, which every training pool
+holds as member 0 (drawn on 1 reset in 16); they measure what the old fixed-step table measured,
+over 60 s: precision and small-signal limit cycles (0.5, 1 deg), saturation (4, 5 deg) and
+symmetry (-2, -4 deg). All other test cases lie outside it:
+- command shapes: a 2 deg/s ramp to 4 deg (a guidance-like command, as a 0.1 deg staircase) and
+  a +/-2 deg doublet (a reversal);
 - sensor placement: gyros at 12, 17 and 25 m, where the bending modes' slopes, and so the phase
   of the bending the gyros feed back, differ from 21.5 m;
 - turbulence of sigma_w 3.5 m/s (between moderate and severe) and 9 m/s (1.5x severe);

@@ -200,10 +200,11 @@ def test_aggregate_whiskers_never_negative():
 
 def _verdict_results(**change) -> dict:
     """A benchmark result on the cases rl_verdicts reads, with PD and one RL algorithm of three
-    seeds that meets every check; ``change`` spoils one thing: ``fail`` (one RL episode of
-    fig15 fails), ``score`` (RL's per-episode score), ``rms`` (RL's RMS error), ``moments``
-    (RL's peak moment on the 0.5, 1, 2 and 4 deg steps), ``never`` (seed 2 holds no episode of
-    the angle-bias case), ``pd_never`` (PD holds no episode of it), ``seeds``."""
+    seeds that meets every check; ``change`` spoils one thing: ``fail`` (one RL episode of fig15
+    fails in each of the first ``fail_seeds`` seeds, default 1), ``score`` (RL's per-episode
+    score), ``rms`` (RL's RMS error), ``moments`` (RL's peak moment on the 0.5, 1, 2 and 4 deg
+    steps), ``never`` (seed 2 holds no episode of the angle-bias case), ``pd_never`` (PD holds
+    no episode of it), ``seeds``."""
     from baselines.benchmark import BIASED_SENSOR, EFFORT_STEPS
 
     cases = [*EFFORT_STEPS, *BIASED_SENSOR]
@@ -229,7 +230,7 @@ def _verdict_results(**change) -> dict:
         pd_held = 0 if change.get("pd_never") and case == BIASED_SENSOR[0] else 20
         scenarios[case] = {"PD (paper, Kp 2.8, Kd 0.9 s)": entry(pd_held, 0.09, 0.5, pd_moments[i] if i < 4 else 5e3)}
         for k, seed in enumerate(seeds):
-            held = 19 if change.get("fail") and case == "test/fig15" and k == 0 else 20
+            held = 19 if change.get("fail") and case == "test/fig15" and k < change.get("fail_seeds", 1) else 20
             held = 0 if change.get("never") and case == BIASED_SENSOR[0] and k == 2 else held
             moment = rl_moments[i] if i < 4 else 5e3
             scenarios[case][seed] = entry(held, change.get("score", 0.05), change.get("rms", 0.45), moment)
@@ -253,7 +254,9 @@ CHECKS = (
     ("change", "failed", "undecided"),
     [
         ({}, set(), set()),
-        ({"fail": True}, {"holds_where_classical_holds"}, set()),
+        ({"fail": True}, {"holds_where_classical_holds"}, set()),  # 3 seeds: the IQM is their mean
+        ({"fail": True, "seeds": 5}, set(), set()),  # 5 seeds: the IQM drops the one that failed
+        ({"fail": True, "fail_seeds": 2, "seeds": 5}, {"holds_where_classical_holds"}, set()),
         ({"score": 0.09}, {"scores_better_than_best_classical"}, set()),  # as good as PD: intervals overlap
         ({"rms": 0.55}, {"tracks_biased_sensor_no_worse_than_pd"}, set()),
         ({"moments": [1e3, 3e3, 2e3, 5e3]}, {"effort_scales_with_command"}, set()),  # not rising
@@ -274,5 +277,7 @@ def test_rl_verdicts_check_issue_14s_bar(change, failed, undecided):
     assert {check for check in CHECKS if verdict[check]["holds"] is None} == undecided
     text = "\n".join(verdicts_markdown({"RL (PPO)": verdict}))
     assert text.count("| NO |") == len(failed) and text.count("| not evaluable here |") == len(undecided)
-    if change.get("fail"):
-        assert "seeds failing: test/fig15: seed 0" in text
+    if change.get("fail"):  # the seeds that failed an episode are named whether or not the IQM holds
+        failing = ", ".join(str(k) for k in range(change.get("fail_seeds", 1)))
+        assert f"seeds failing an episode: test/fig15: seed {failing}" in text
+        assert verdict["holds_where_classical_holds"]["every_seed_holds"] is False

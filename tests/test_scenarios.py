@@ -49,6 +49,7 @@ def test_presets_and_split_names_are_the_documented_ones():
         "sensor": "gyro",
         "turbulence": "severe",
         "command": "random_step",
+        "random_step_max_deg": 6.0,
         "dispersion": 1.0,
     }
     with pytest.raises(ValueError, match=r"split = 'validation'; choose one of \('train', 'test', 'all'\)"):
@@ -57,8 +58,8 @@ def test_presets_and_split_names_are_the_documented_ones():
 
 def test_the_splits_share_no_scenario_and_say_which_test_cases_training_could_draw():
     """No name and no set of options in common; training draws from the train split only. Of
-    the test cases, exactly the ten the docs name lie inside the support of training's draws
-    (a step within +/-4 deg on the nominal model, which every training pool holds as member 0);
+    the test cases, exactly the eleven the docs name lie inside the support of training's draws
+    (a step within +/-6 deg on the nominal model, which every training pool holds as member 0);
     every other one differs from all training draws in its command, sensor, turbulence, sensor
     error, model pool or servo."""
     train, test = split("train"), split("test")
@@ -68,10 +69,12 @@ def test_the_splits_share_no_scenario_and_say_which_test_cases_training_could_dr
     inside = {name for name, options in test.items() if scenarios.inside_training_support(dict(options))}
     assert inside == {
         "test/fig8", "test/fig9", "test/fig10", "test/fig13", "test/fig15",
-        "test/step +0.5 deg", "test/step +1 deg", "test/step +4 deg", "test/step -2 deg", "test/step -4 deg",
+        "test/step +0.5 deg", "test/step +1 deg", "test/step +4 deg", "test/step +5 deg", "test/step -2 deg",
+        "test/step -4 deg",
     }  # fmt: skip
+    assert all(options["random_step_max_deg"] == 6.0 for options in train.values())
     assert not scenarios.inside_training_support({**dict(test["test/fig15"]), "x_gyro_m": 12.0})
-    assert not scenarios.inside_training_support({**dict(test["test/fig15"]), "pitch_command_deg": 4.5})
+    assert not scenarios.inside_training_support({**dict(test["test/fig15"]), "pitch_command_deg": 6.5})
 
 
 def test_every_test_case_builds_and_the_ramp_reaches_its_end():
@@ -113,6 +116,7 @@ def test_figure_cases_and_training_mixture():
         "sensor": "ideal",
         "turbulence": "none",
         "command": "random_step",
+        "random_step_max_deg": 6.0,
         "dispersion": 0.5,
         "episode_length_s": 5.0,
     }

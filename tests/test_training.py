@@ -299,3 +299,29 @@ def test_runs_of_a_variant_config_are_named_by_it(tmp_path):
         assert policy.group == expected and policy.name == f"{expected} seed 3"
     with pytest.raises(ValueError, match="not a flexlaunch train run"):
         rl_run_policy(tmp_path)
+
+
+def test_revalidation_replays_a_runs_own_validation(tmp_path):
+    """``select.revalidated_scores`` flies a run's best model on the validation episodes its
+    run first flew: for a run with one evaluation (so the best model is the one evaluated), it
+    gives back that evaluation's scores exactly; it refuses a config of another frame stack."""
+    import yaml
+
+    from training.select import revalidated_scores
+    from training.train import validation_episode_steps
+
+    path = tiny_config(tmp_path, "ppo")
+    document = yaml.safe_load(path.read_text())
+    block = document["FlexLaunch-v2"]
+    block["env_kwargs"] = {"episode_length_s": 2.0}
+    block["eval_freq_steps"] = 768  # PPO's 400 steps round up to two rollouts of 16 x 24: one evaluation, at the end
+    path.write_text(yaml.safe_dump(document))
+    train("ppo", path, 2, tmp_path / "run", timesteps=400, progress=False)
+    logged = np.load(tmp_path / "run" / "evaluations.npz")["results"]
+    assert logged.shape == (1, 24)
+    steps = validation_episode_steps(load_config(path, "ppo"))
+    np.testing.assert_allclose(revalidated_scores(tmp_path / "run", path), -logged[0] / steps, rtol=1e-6)  # the log holds float32
+    block["frame_stack"] = 8
+    path.write_text(yaml.safe_dump(document))
+    with pytest.raises(ValueError, match="stacks 16 frames, the config 8"):
+        revalidated_scores(tmp_path / "run", path)

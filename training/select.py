@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -73,9 +74,41 @@ def runs_table(run_dirs: list[Path]) -> str:
     return "\n".join(lines)
 
 
-if __name__ == "__main__":  # python -m training.select RUN [RUN ...]: the table, then the run that ships
+def revalidated_scores(run_dir: Path, config_path: Path | None = None) -> np.ndarray:
+    """The per-episode scores of a run's ``best_model.zip`` on the validation part of the train
+    split as it is now (``train.validation_env`` of the run's seed, under ``config_path``, by
+    default the shipped config of the run's algorithm). A run's own ``evaluations.npz`` holds
+    the split it was trained on; when the split changes (its steps reached +/-6 deg after
+    +/-4), this puts runs of either on the same episodes, so configs compare on validation and
+    never on the test split."""
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    from training import train
+
+    metadata = _metadata(run_dir)
+    algo = str(metadata["algo"])
+    config = train.load_config(config_path or train.shipped_config(algo), algo)
+    if int(config["frame_stack"]) != int(metadata["frame_stack"]):
+        raise ValueError(f"{run_dir} stacks {metadata['frame_stack']} frames, the config {config['frame_stack']}")
+    env = train.validation_env(config, int(metadata["seed"]))
+    algorithm: Any = {"ppo": PPO, "sac": SAC}[algo]
+    model = algorithm.load(Path(run_dir) / "best_model.zip", device="cpu")
+    episodes = env.num_envs
+    returns, _ = evaluate_policy(model, env, n_eval_episodes=episodes, deterministic=True, return_episode_rewards=True)
+    return -np.asarray(returns, dtype=float) / train.validation_episode_steps(config)
+
+
+if __name__ == "__main__":  # python -m training.select [--revalidate] RUN [RUN ...]
     import sys
 
-    runs = [Path(argument) for argument in sys.argv[1:]]
-    print(runs_table(runs))
-    print(f"\nships: {choose(runs)}")
+    arguments = sys.argv[1:]
+    runs = [Path(argument) for argument in arguments if argument != "--revalidate"]
+    if "--revalidate" in arguments:  # each run's best model on today's validation episodes
+        print("| run | seed | mean validation score (today's split) | median |\n|---|---:|---:|---:|")
+        for run in runs:
+            scores = revalidated_scores(run)
+            print(f"| {run} | {training_seed(run)} | {scores.mean():.4g} | {np.median(scores):.4g} |", flush=True)
+    else:  # the table, then the run that ships
+        print(runs_table(runs))
+        print(f"\nships: {choose(runs)}")

@@ -68,7 +68,7 @@ CONFIG_KEYS = {
 # minus the steps times the benchmark's score of the episode, whatever the training reward.
 TRAINING_REWARDS = ("env", "tolerance", "cost", "log_cost")
 VALIDATION_REWARD = "score"
-COST_REWARD_SCALE = 16.0  # c of a 4 deg error (training's largest step) -> reward -1
+COST_REWARD_SCALE = 16.0  # c of a 4 deg error (training's largest step when the variants ran) -> reward -1
 TOLERANCE_WIDTH = 25.0  # c of a 5 deg error -> exp(-1)
 
 
@@ -252,6 +252,27 @@ def build_env(
     return stack
 
 
+VALIDATION_SEED_OFFSET = 100_000  # a run of seed s validates on env seed s + this: its own episodes
+
+
+def validation_env(config: dict[str, Any], seed: int):
+    """The validation part of the train split for a run of ``seed``: the train split's cases
+    under ``config`` (its dispersion and env options), ``eval_episodes_per_scenario`` each, on
+    env seeds of their own (never the test split), scoring VALIDATION_REWARD."""
+    from flexlaunch_env.sim.scenarios import training_mixture
+
+    return build_env(
+        training_mixture(config["dispersion"], **config["env_kwargs"]),
+        config["eval_episodes_per_scenario"],
+        config["frame_stack"],
+        seed + VALIDATION_SEED_OFFSET,
+        config["reward"],
+        float(config["hyperparams"]["gamma"]),
+        config["normalize_reward"],
+        evaluation=True,
+    )
+
+
 CHECKPOINT_PREFIX = "rl_model"  # CheckpointCallback's: checkpoints/rl_model_<steps>_steps.zip
 
 
@@ -312,17 +333,8 @@ def train(
     env = build_env(
         scenarios, config["envs_per_scenario"], config["frame_stack"], seed, config["reward"], gamma, config["normalize_reward"]
     )
-    evaluation = scenarios  # validation: the train split again, on seeds of its own (never the test split)
-    eval_env = build_env(
-        evaluation,
-        config["eval_episodes_per_scenario"],
-        config["frame_stack"],
-        seed + 100_000,
-        config["reward"],
-        gamma,
-        config["normalize_reward"],
-        evaluation=True,
-    )
+    evaluation = scenarios
+    eval_env = validation_env(config, seed)
     algorithm: Any = {"ppo": PPO, "sac": SAC}[algo]
     checkpoint = latest_checkpoint(out_dir) if resume else None
     if resume and checkpoint is None:
