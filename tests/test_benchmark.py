@@ -103,8 +103,9 @@ def test_the_score_is_the_rewards_mean_cost():
     np.testing.assert_allclose(batch.score, np.mean(costs, axis=0), rtol=1e-9)
 
 
-def _fake_run(tmp_path, seed: int, validation: float, validation_reward: str = "score"):
-    """A copy of the shipped run as training seed ``seed`` with validation returns peaking at ``validation``."""
+def _fake_run(tmp_path, seed: int, validation: float, validation_reward: str = "score", cases: str = "today"):
+    """A copy of the shipped run as training seed ``seed`` with validation returns peaking at
+    ``validation``, validated on ``cases`` (the digest)."""
     import json
     import shutil
     from pathlib import Path
@@ -115,7 +116,8 @@ def _fake_run(tmp_path, seed: int, validation: float, validation_reward: str = "
     for name in ("best_model.zip", "metadata.json"):
         shutil.copy(source / name, run / name)
     metadata = json.loads((run / "metadata.json").read_text())
-    (run / "metadata.json").write_text(json.dumps({**metadata, "seed": seed, "validation_reward": validation_reward}))
+    metadata.update(seed=seed, validation_reward=validation_reward, validation_cases=cases)
+    (run / "metadata.json").write_text(json.dumps(metadata))
     np.savez(run / "evaluations.npz", results=np.array([[validation - 5.0] * 3, [validation] * 3]), timesteps=[1, 2])
     return run
 
@@ -135,6 +137,10 @@ def test_the_shipped_run_is_chosen_on_validation_and_seeds_are_aggregated(tmp_pa
         choose([*runs, older])  # an exp(-c) return against minus a score: no common scale
     with pytest.raises(ValueError, match="validated on different rewards"):
         controllers(None, True, [*runs, older])  # the benchmark refuses before flying anything
+    (tmp_path / "narrower").mkdir()  # validated on other cases (the train split's steps were +/-4 deg)
+    narrower = _fake_run(tmp_path / "narrower", 3, 20.0, cases="before")
+    with pytest.raises(ValueError, match=r"validated on different cases .*\['before', 'today'\].*--revalidate"):
+        choose([*runs, narrower])
     chosen = controllers(None, True, runs)
     assert [c.name for c in chosen[-3:]] == ["RL (PPO) seed 0", "RL (PPO) seed 1", "RL (PPO) seed 2"]
     splits = {"test": {"test/fig8": {"preset": "fig8"}}}

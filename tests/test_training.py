@@ -308,7 +308,7 @@ def test_revalidation_replays_a_runs_own_validation(tmp_path):
     import yaml
 
     from training.select import revalidated_scores
-    from training.train import validation_episode_steps
+    from training.train import validation_cases_digest, validation_episode_steps
 
     path = tiny_config(tmp_path, "ppo")
     document = yaml.safe_load(path.read_text())
@@ -316,10 +316,14 @@ def test_revalidation_replays_a_runs_own_validation(tmp_path):
     block["env_kwargs"] = {"episode_length_s": 2.0}
     block["eval_freq_steps"] = 768  # PPO's 400 steps round up to two rollouts of 16 x 24: one evaluation, at the end
     path.write_text(yaml.safe_dump(document))
-    train("ppo", path, 2, tmp_path / "run", timesteps=400, progress=False)
+    metadata = train("ppo", path, 2, tmp_path / "run", timesteps=400, progress=False)
+    config = load_config(path, "ppo")
+    assert metadata["validation_cases"] == validation_cases_digest(config)  # the digest choose() compares
+    narrower = {**config, "env_kwargs": {**config["env_kwargs"], "random_step_max_deg": 4.0}}
+    assert validation_cases_digest(narrower) != metadata["validation_cases"]  # the +/-4 deg split of earlier runs
     logged = np.load(tmp_path / "run" / "evaluations.npz")["results"]
     assert logged.shape == (1, 24)
-    steps = validation_episode_steps(load_config(path, "ppo"))
+    steps = validation_episode_steps(config)
     np.testing.assert_allclose(revalidated_scores(tmp_path / "run", path), -logged[0] / steps, rtol=1e-6)  # the log holds float32
     block["frame_stack"] = 8
     path.write_text(yaml.safe_dump(document))

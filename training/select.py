@@ -50,6 +50,12 @@ def choose(run_dirs: list[Path]) -> Path:
     lengths = {_metadata(run).get("validation_episode_steps") for run in run_dirs}
     if len(lengths) > 1:  # a return is minus the steps times the score: episodes of other lengths do not compare
         raise ValueError(f"the runs' validation episodes differ in length ({sorted(map(str, lengths))} steps)")
+    digests = {_metadata(run).get("validation_cases") for run in run_dirs}
+    if len(digests) > 1:  # e.g. runs from before and after the train split's steps widened
+        raise ValueError(
+            f"the runs validated on different cases (train.validation_cases_digest: {sorted(map(str, digests))}):"
+            " compare them with python -m training.select --revalidate, which flies each on today's validation episodes"
+        )
     return max(run_dirs, key=lambda run: (validation_return(run), -training_seed(run)))
 
 

@@ -214,6 +214,20 @@ def validation_episode_steps(config: dict[str, Any]) -> int:
     return int(make_config(**config["env_kwargs"]).max_steps)
 
 
+def validation_cases_digest(config: dict[str, Any]) -> str:
+    """A fingerprint of what a run under ``config`` validates on: the train split's cases as
+    ``validation_env`` builds them and the episodes per case (sha256 of their JSON, 16 hex
+    digits). Runs of different digests flew different validation episodes: their validation
+    returns do not rank them (``select.choose``; ``select.revalidated_scores`` puts them on one)."""
+    import hashlib
+
+    from flexlaunch_env.sim.scenarios import training_mixture
+
+    cases = training_mixture(config["dispersion"], **config["env_kwargs"])
+    text = json.dumps({"cases": cases, "episodes_per_case": config["eval_episodes_per_scenario"]}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
 def build_env(
     scenarios: list[dict[str, Any]],
     envs_per_scenario: int,
@@ -413,6 +427,7 @@ def train(
         "normalize_reward": bool(config["normalize_reward"]),
         "validation_reward": VALIDATION_REWARD,
         "validation_episode_steps": validation_episode_steps(config),
+        "validation_cases": validation_cases_digest(config),
         "observation_scale": OBSERVATION_SCALE.tolist(),
         "command": " ".join(["flexlaunch", "train", *sys.argv[2:]]) if sys.argv[1:2] == ["train"] else " ".join(sys.argv),
         "python": platform.python_version(),
