@@ -52,11 +52,8 @@ def controllers(policy: Path | None, with_rl: bool, rl_runs: list[Path] | None =
         chosen += [rl_run_policy(run) for run in rl_runs]
         from training.select import choose
 
-        groups: dict[str, list[Path]] = {}
-        for policy_of_run in chosen[-len(rl_runs) :]:
-            groups.setdefault(policy_of_run.group, []).append(policy_of_run.run)
-        for runs in groups.values():  # runs one group cannot rank (mixed validation rewards) fail here, before any flight
-            choose(runs)
+        for members in rl_groups(chosen).values():  # runs one group cannot rank (mixed validations) fail here, before any flight
+            choose([member.run for member in members])
     elif with_rl:
         chosen.append(controller_by_key("rl", policy))
     return chosen
@@ -189,19 +186,24 @@ def record_cases(chosen: list[Any], path: Path, cases: dict[str, str], episodes:
     )
 
 
+def rl_groups(chosen: list[Any]) -> dict[str, list[Any]]:
+    """The training runs' policies among ``chosen`` (``rl_run_policy``), by algorithm group."""
+    groups: dict[str, list[Any]] = {}
+    for controller in chosen:
+        group = getattr(controller, "group", None)
+        if group is not None:
+            groups.setdefault(group, []).append(controller)
+    return groups
+
+
 def algorithm_summaries(results: dict[str, Any], chosen: list[Any]) -> dict[str, Any]:
     """Per RL algorithm: its seeds' names, the aggregate over seeds per split (rliable's IQM over
     the seeds x cases matrix of mean scores, cases as strata), and the run the rule ships
     (``training.select``: best validation return, never the test split)."""
     from training.select import choose
 
-    groups: dict[str, list[Any]] = {}
-    for controller in chosen:
-        group = getattr(controller, "group", None)
-        if group is not None:
-            groups.setdefault(group, []).append(controller)
     summaries: dict[str, dict[str, Any]] = {}
-    for group, members in groups.items():
+    for group, members in rl_groups(chosen).items():
         names = [member.name for member in members]
         shipped = choose([member.run for member in members])  # each algorithm ships its own
         summaries[group] = {"seeds": names, "shipped_run": str(shipped)}

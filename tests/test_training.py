@@ -324,8 +324,24 @@ def test_revalidation_replays_a_runs_own_validation(tmp_path):
     logged = np.load(tmp_path / "run" / "evaluations.npz")["results"]
     assert logged.shape == (1, 24)
     steps = validation_episode_steps(config)
-    np.testing.assert_allclose(revalidated_scores(tmp_path / "run", path), -logged[0] / steps, rtol=1e-6)  # the log holds float32
+    scores, failed = revalidated_scores(tmp_path / "run", path)
+    np.testing.assert_allclose(scores, -logged[0] / steps, rtol=1e-6)  # the log holds float32
+    lengths = np.load(tmp_path / "run" / "evaluations.npz")["ep_lengths"][0]
+    np.testing.assert_array_equal(failed, lengths < steps)
+    assert failed.any() and not failed.all()  # an untrained policy fails some 2 s episodes, not all
+    assert revalidated_scores(tmp_path / "run", path, episodes_per_case=2).scores.size == 48
+    with pytest.raises(ValueError, match="episodes per case must be a positive integer, got 0"):
+        revalidated_scores(tmp_path / "run", path, episodes_per_case=0)
     block["frame_stack"] = 8
     path.write_text(yaml.safe_dump(document))
     with pytest.raises(ValueError, match="stacks 16 frames, the config 8"):
         revalidated_scores(tmp_path / "run", path)
+
+
+def test_select_command_refuses_episodes_without_revalidate(capsys):
+    """``--episodes`` only means something with ``--revalidate``: alone it is an error, not ignored."""
+    from training.select import main as select_main
+
+    with pytest.raises(SystemExit) as raised:
+        select_main(["--episodes", "3", "training/runs/ppo_seed0"])
+    assert raised.value.code == 2 and "--episodes goes with --revalidate" in capsys.readouterr().err

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -80,13 +80,18 @@ def runs_table(run_dirs: list[Path]) -> str:
     return "\n".join(lines)
 
 
-def revalidated_scores(run_dir: Path, config_path: Path | None = None) -> np.ndarray:
-    """The per-episode scores of a run's ``best_model.zip`` on the validation part of the train
+class Revalidation(NamedTuple):
+    scores: np.ndarray  # per validation episode, the benchmark's score
+    failed: np.ndarray  # per episode, whether it ended before its last step (diverged or broke up)
+
+
+def revalidated_scores(run_dir: Path, config_path: Path | None = None, episodes_per_case: int | None = None) -> Revalidation:
+    """The per-episode scores and failures of a run's ``best_model.zip`` on the validation part of the train
     split as it is now (``train.validation_env`` of the run's seed, under ``config_path``, by
-    default the shipped config of the run's algorithm). A run's own ``evaluations.npz`` holds
-    the split it was trained on; when the split changes (its steps reached +/-6 deg after
-    +/-4), this puts runs of either on the same episodes, so configs compare on validation and
-    never on the test split."""
+    default the shipped config of the run's algorithm; ``episodes_per_case`` in place of its
+    ``eval_episodes_per_scenario``). A run's own ``evaluations.npz`` holds the split it was
+    trained on, and its best of several evaluations, each on other episodes; this puts runs of
+    either split on the same episodes, so configs compare on validation, never on the test split."""
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.evaluation import evaluate_policy
 
@@ -95,26 +100,47 @@ def revalidated_scores(run_dir: Path, config_path: Path | None = None) -> np.nda
     metadata = _metadata(run_dir)
     algo = str(metadata["algo"])
     config = train.load_config(config_path or train.shipped_config(algo), algo)
+    if episodes_per_case is not None:
+        if isinstance(episodes_per_case, bool) or not isinstance(episodes_per_case, int) or episodes_per_case < 1:
+            raise ValueError(f"episodes per case must be a positive integer, got {episodes_per_case!r}")
+        config = {**config, "eval_episodes_per_scenario": episodes_per_case}
     if int(config["frame_stack"]) != int(metadata["frame_stack"]):
         raise ValueError(f"{run_dir} stacks {metadata['frame_stack']} frames, the config {config['frame_stack']}")
     env = train.validation_env(config, int(metadata["seed"]))
     algorithm: Any = {"ppo": PPO, "sac": SAC}[algo]
     model = algorithm.load(Path(run_dir) / "best_model.zip", device="cpu")
     episodes = env.num_envs
-    returns, _ = evaluate_policy(model, env, n_eval_episodes=episodes, deterministic=True, return_episode_rewards=True)
-    return -np.asarray(returns, dtype=float) / train.validation_episode_steps(config)
+    returns, lengths = evaluate_policy(model, env, n_eval_episodes=episodes, deterministic=True, return_episode_rewards=True)
+    steps = train.validation_episode_steps(config)
+    return Revalidation(-np.asarray(returns, dtype=float) / steps, np.asarray(lengths) < steps)
 
 
-if __name__ == "__main__":  # python -m training.select [--revalidate] RUN [RUN ...]
-    import sys
+def main(arguments: list[str] | None = None) -> int:
+    """``python -m training.select RUN...``: the runs table and the run that ships;
+    ``--revalidate [--episodes N] RUN...``: each run's best model on today's validation episodes
+    (N per case, default the config's), with the failures among them."""
+    import argparse
 
-    arguments = sys.argv[1:]
-    runs = [Path(argument) for argument in arguments if argument != "--revalidate"]
-    if "--revalidate" in arguments:  # each run's best model on today's validation episodes
-        print("| run | seed | mean validation score (today's split) | median |\n|---|---:|---:|---:|")
-        for run in runs:
-            scores = revalidated_scores(run)
-            print(f"| {run} | {training_seed(run)} | {scores.mean():.4g} | {np.median(scores):.4g} |", flush=True)
-    else:  # the table, then the run that ships
-        print(runs_table(runs))
-        print(f"\nships: {choose(runs)}")
+    parser = argparse.ArgumentParser(prog="python -m training.select", description=main.__doc__)
+    parser.add_argument("runs", nargs="+", type=Path)
+    parser.add_argument("--revalidate", action="store_true")
+    parser.add_argument("--episodes", type=int, help="with --revalidate: validation episodes per train case")
+    options = parser.parse_args(arguments)
+    if options.episodes is not None and not options.revalidate:
+        parser.error("--episodes goes with --revalidate")
+    if not options.revalidate:
+        print(runs_table(options.runs))
+        print(f"\nships: {choose(options.runs)}")
+        return 0
+    print("| run | seed | episodes | mean validation score (today's split) | median | failed |\n|---|---:|---:|---:|---:|---:|")
+    for run in options.runs:
+        scores, failed = revalidated_scores(run, episodes_per_case=options.episodes)
+        print(
+            f"| {run} | {training_seed(run)} | {scores.size} | {scores.mean():.4g} | {np.median(scores):.4g} | {failed.sum()} |",
+            flush=True,
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
