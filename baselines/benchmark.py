@@ -35,8 +35,9 @@ import numpy as np
 import scipy.stats
 
 from flexlaunch_env.env import FlexLaunchVectorEnv, bind_controller
+from flexlaunch_env.sim import scenarios as registry
 from flexlaunch_env.sim import task
-from flexlaunch_env.sim.config import make_config
+from flexlaunch_env.sim.config import TaskConfig, make_config
 from flexlaunch_env.sim.scenarios import TRAINING_DISTRIBUTION, figure_cases
 from flexlaunch_env.sim.turbulence import sigma_w_for
 
@@ -465,7 +466,7 @@ def rl_verdicts(results: dict[str, Any], split_name: str = "test") -> dict[str, 
         value = scenarios[case][name][metric]["mean"]
         return math.nan if value is None else float(value)
 
-    def over_seeds_of(values: list[float]) -> float:  # the IQM over seeds; nan if any seed's value is
+    def over_seeds_of(values: list[float]) -> float:  # the IQM over seeds; nan if any seed's value is nan
         return float(scipy.stats.trim_mean(values, 0.25)) if all(math.isfinite(v) for v in values) else math.nan
 
     def over_seeds(case: str, seeds: list[str], metric: str) -> float:  # nan if any seed has no successful episode
@@ -551,7 +552,8 @@ def verdicts_markdown(verdicts: dict[str, dict[str, Any]], split_name: str = "te
         short = "; ".join(f"{case}: {rate:.2f}" for case, rate in held["iqm_success_rate_below_1"].items())
         rows = [
             (
-                "holds 60 s wherever a classical controller does (IQM over seeds of the success rate 1 on each such case)",
+                "holds 60 s wherever a classical controller does (on each such case the IQM over seeds of the success"
+                " rate is 1: with 4 or 5 seeds one seed may fail a case, with 3 none)",
                 f"{held['cases']} such cases; IQM over seeds below 1: {short or 'none'}; seeds failing an episode:"
                 f" {missed or 'none'}",
                 held["holds"],
@@ -677,26 +679,28 @@ def benchmark_case(
 
 
 _STEP_MAX_DEG = TRAINING_DISTRIBUTION["random_step_max_deg"]
+_INSIDE = sum(registry.inside_training_support(dict(options)) for options in registry.split("test").values())
+_ONSET_MAX_S, _DISPERSION = TaskConfig().random_onset_max_s, TRAINING_DISTRIBUTION["dispersion"]
 RATIONALE = f"""\
 ## The splits, and why
 
 **train** is all that training may draw from: the 24 cases of the matrix {{rigid, flexible,
 flexible + sloshing (the paper's lowered-stiffness method), flexible + spring-mass sloshing}} x
 {{ideal centre-of-mass sensors, gyros at the vehicle file's 21.5 m}} x {{no, moderate (1.73 m/s),
-severe (6 m/s) turbulence}}, each with random steps (uniform +/-{_STEP_MAX_DEG:g} deg, onsets 0-2 s) on a pool of
-16 dispersed models (dispersion 1: qbar +/-20 %, thrust +/-10 %, C_Na +/-10 %, C_ma +/-20 %,
+severe (6 m/s) turbulence}}, each with random steps (uniform +/-{_STEP_MAX_DEG:g} deg, onsets 0-{_ONSET_MAX_S:g} s) on
+a pool of 16 dispersed models (dispersion {_DISPERSION:g}: qbar +/-20 %, thrust +/-10 %, C_Na +/-10 %, C_ma +/-20 %,
 Young's moduli +/-20 %, servo frequency +/-10 %, structural damping x2^+/-1; pool seed 0).
 Training's periodic evaluation, on which a policy is chosen, flies these cases on seeds of its
 own: the validation part of train. Here the train split measures in-distribution performance.
 The steps reach +/-{_STEP_MAX_DEG:g} deg so that the test split's 4 and 5 deg steps lie inside the draws
-rather than at their edge. Neither PD nor the LQG holds a {_STEP_MAX_DEG:g} deg step in every case (the
-LQG fails some with the paper's sloshing, PD all of them), so the train split is harder for the
-classical controllers than the test split.
+rather than at their edge. Neither PD nor the LQG holds a fixed {_STEP_MAX_DEG:g} deg step on every
+matrix case: the LQG fails some with the paper's sloshing, PD fails every one, so the train
+split is harder for the classical controllers than the test split.
 
 **test** holds cases training never flies as such, for 60 s: what a flight-control engineer
 checks before trusting a law tuned on the train set, on the default vehicle (flexible,
 spring-mass sloshing, gyros at 21.5 m, moderate turbulence, nominal model) unless a case says
-otherwise. Eleven of them lie inside the support of training's draws: the paper's 2 deg step on
+otherwise. {_INSIDE} of them lie inside the support of training's draws: the paper's 2 deg step on
 its figure cases (Figs. 8, 9, 10, 13, 15) and the steps of +0.5, +1, +4, +5, -2 and -4 deg,
 fixed steps within training's +/-{_STEP_MAX_DEG:g} deg on the nominal model, which every training pool
 holds as member 0 (drawn on 1 reset in 16); they measure what the old fixed-step table measured,

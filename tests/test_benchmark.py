@@ -141,6 +141,8 @@ def test_the_shipped_run_is_chosen_on_validation_and_seeds_are_aggregated(tmp_pa
     narrower = _fake_run(tmp_path / "narrower", 3, 20.0, cases="before")
     with pytest.raises(ValueError, match=r"validated on different cases .*\['before', 'today'\].*--revalidate"):
         choose([*runs, narrower])
+    with pytest.raises(ValueError, match="validated on different cases"):
+        controllers(None, True, [*runs, narrower])  # before flying anything
     chosen = controllers(None, True, runs)
     assert [c.name for c in chosen[-3:]] == ["RL (PPO) seed 0", "RL (PPO) seed 1", "RL (PPO) seed 2"]
     splits = {"test": {"test/fig8": {"preset": "fig8"}}}
@@ -263,6 +265,9 @@ CHECKS = (
         ({"fail": True}, {"holds_where_classical_holds"}, set()),  # 3 seeds: the IQM is their mean
         ({"fail": True, "seeds": 5}, set(), set()),  # 5 seeds: the IQM drops the one that failed
         ({"fail": True, "fail_seeds": 2, "seeds": 5}, {"holds_where_classical_holds"}, set()),
+        ({"fail": True, "seeds": 4}, set(), set()),  # 4 seeds: trim_mean drops one each side too
+        # 5 seeds, seed 2 holds none of the angle-bias case: the IQM of rates drops it, the RMS (nan) does not
+        ({"never": True, "seeds": 5}, {"tracks_biased_sensor_no_worse_than_pd"}, set()),
         ({"score": 0.09}, {"scores_better_than_best_classical"}, set()),  # as good as PD: intervals overlap
         ({"rms": 0.55}, {"tracks_biased_sensor_no_worse_than_pd"}, set()),
         ({"moments": [1e3, 3e3, 2e3, 5e3]}, {"effort_scales_with_command"}, set()),  # not rising

@@ -321,6 +321,8 @@ def test_revalidation_replays_a_runs_own_validation(tmp_path):
     assert metadata["validation_cases"] == validation_cases_digest(config)  # the digest choose() compares
     narrower = {**config, "env_kwargs": {**config["env_kwargs"], "random_step_max_deg": 4.0}}
     assert validation_cases_digest(narrower) != metadata["validation_cases"]  # the +/-4 deg split of earlier runs
+    alike = {**config, "env_kwargs": {"episode_length_s": 2, "random_onset_max_s": 2.0}}  # an int, a default given
+    assert validation_cases_digest(alike) == metadata["validation_cases"]
     logged = np.load(tmp_path / "run" / "evaluations.npz")["results"]
     assert logged.shape == (1, 24)
     steps = validation_episode_steps(config)
@@ -336,6 +338,12 @@ def test_revalidation_replays_a_runs_own_validation(tmp_path):
     path.write_text(yaml.safe_dump(document))
     with pytest.raises(ValueError, match="stacks 16 frames, the config 8"):
         revalidated_scores(tmp_path / "run", path)
+    block["frame_stack"] = 16
+    path.write_text(yaml.safe_dump(document))
+    metadata_path = tmp_path / "run" / "metadata.json"
+    metadata_path.write_text(json.dumps({**metadata, "observation_scale": [1.0, 1.0, 1.0, 1.0]}))
+    with pytest.raises(ValueError, match="scaled its observations by"):
+        revalidated_scores(tmp_path / "run", path)
 
 
 def test_select_command_refuses_episodes_without_revalidate(capsys):
@@ -345,3 +353,6 @@ def test_select_command_refuses_episodes_without_revalidate(capsys):
     with pytest.raises(SystemExit) as raised:
         select_main(["--episodes", "3", "training/runs/ppo_seed0"])
     assert raised.value.code == 2 and "--episodes goes with --revalidate" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as raised:
+        select_main(["--revalidate", "--episodes", "0", "training/runs/ppo_seed0"])
+    assert raised.value.code == 2 and "must be a positive integer, got '0'" in capsys.readouterr().err

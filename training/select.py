@@ -90,8 +90,10 @@ def revalidated_scores(run_dir: Path, config_path: Path | None = None, episodes_
     split as it is now (``train.validation_env`` of the run's seed, under ``config_path``, by
     default the shipped config of the run's algorithm; ``episodes_per_case`` in place of its
     ``eval_episodes_per_scenario``). A run's own ``evaluations.npz`` holds the split it was
-    trained on, and its best of several evaluations, each on other episodes; this puts runs of
-    either split on the same episodes, so configs compare on validation, never on the test split."""
+    trained on, and its best of several evaluations, each on other episodes; this flies runs of
+    either split on today's cases, a run of seed s on the episodes of seed s, so two configs'
+    runs of one seed meet the same episodes: configs compare on validation, never on the test
+    split. The run's recorded observation scale must be today's (``train.OBSERVATION_SCALE``)."""
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.evaluation import evaluate_policy
 
@@ -106,6 +108,11 @@ def revalidated_scores(run_dir: Path, config_path: Path | None = None, episodes_
         config = {**config, "eval_episodes_per_scenario": episodes_per_case}
     if int(config["frame_stack"]) != int(metadata["frame_stack"]):
         raise ValueError(f"{run_dir} stacks {metadata['frame_stack']} frames, the config {config['frame_stack']}")
+    if not np.allclose(metadata["observation_scale"], train.OBSERVATION_SCALE):
+        raise ValueError(
+            f"{run_dir} scaled its observations by {metadata['observation_scale']}, today's scale is"
+            f" {train.OBSERVATION_SCALE.tolist()}: its policy would read other inputs"
+        )
     env = train.validation_env(config, int(metadata["seed"]))
     algorithm: Any = {"ppo": PPO, "sac": SAC}[algo]
     model = algorithm.load(Path(run_dir) / "best_model.zip", device="cpu")
@@ -113,6 +120,18 @@ def revalidated_scores(run_dir: Path, config_path: Path | None = None, episodes_
     returns, lengths = evaluate_policy(model, env, n_eval_episodes=episodes, deterministic=True, return_episode_rewards=True)
     steps = train.validation_episode_steps(config)
     return Revalidation(-np.asarray(returns, dtype=float) / steps, np.asarray(lengths) < steps)
+
+
+def _positive_int(text: str) -> int:
+    import argparse
+
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return value
 
 
 def main(arguments: list[str] | None = None) -> int:
@@ -124,7 +143,7 @@ def main(arguments: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m training.select", description=main.__doc__)
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--revalidate", action="store_true")
-    parser.add_argument("--episodes", type=int, help="with --revalidate: validation episodes per train case")
+    parser.add_argument("--episodes", type=_positive_int, help="with --revalidate: validation episodes per train case")
     options = parser.parse_args(arguments)
     if options.episodes is not None and not options.revalidate:
         parser.error("--episodes goes with --revalidate")

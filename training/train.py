@@ -214,17 +214,35 @@ def validation_episode_steps(config: dict[str, Any]) -> int:
     return int(make_config(**config["env_kwargs"]).max_steps)
 
 
-def validation_cases_digest(config: dict[str, Any]) -> str:
-    """A fingerprint of what a run under ``config`` validates on: the train split's cases as
-    ``validation_env`` builds them and the episodes per case (sha256 of their JSON, 16 hex
-    digits). Runs of different digests flew different validation episodes: their validation
-    returns do not rank them (``select.choose``; ``select.revalidated_scores`` puts them on one)."""
-    import hashlib
-
+def training_cases(config: dict[str, Any]) -> list[dict[str, Any]]:
+    """The train split's cases under a training config (its dispersion and env options): what
+    training flies, and what validation flies on seeds of its own."""
     from flexlaunch_env.sim.scenarios import training_mixture
 
-    cases = training_mixture(config["dispersion"], **config["env_kwargs"])
-    text = json.dumps({"cases": cases, "episodes_per_case": config["eval_episodes_per_scenario"]}, sort_keys=True)
+    return training_mixture(config["dispersion"], **config["env_kwargs"])
+
+
+def validation_cases_digest(config: dict[str, Any]) -> str:
+    """A fingerprint of what a run under ``config`` validates on: each train case's resolved env
+    configuration (``make_config``: every option with its default filled in, so 60 and 60.0 or
+    an option given at its default digest alike) and the episodes per case (sha256 of their
+    JSON, 16 hex digits). Runs of different digests validated on different cases, and their
+    validation returns do not rank them (``select.choose``; ``select.revalidated_scores`` flies
+    them on today's)."""
+    import dataclasses
+    import hashlib
+
+    from flexlaunch_env.sim.core import make_config
+
+    def as_floats(value: Any) -> Any:  # 60 and 60.0 alike (a config may hold either); bools stay
+        if isinstance(value, dict):
+            return {key: as_floats(item) for key, item in value.items()}
+        if isinstance(value, list | tuple):
+            return [as_floats(item) for item in value]
+        return float(value) if isinstance(value, int) and not isinstance(value, bool) else value
+
+    resolved = [as_floats(dataclasses.asdict(make_config(**case))) for case in training_cases(config)]
+    text = json.dumps({"cases": resolved, "episodes_per_case": config["eval_episodes_per_scenario"]}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -269,14 +287,12 @@ def build_env(
 VALIDATION_SEED_OFFSET = 100_000  # a run of seed s validates on env seed s + this: its own episodes
 
 
-def validation_env(config: dict[str, Any], seed: int):
-    """The validation part of the train split for a run of ``seed``: the train split's cases
-    under ``config`` (its dispersion and env options), ``eval_episodes_per_scenario`` each, on
-    env seeds of their own (never the test split), scoring VALIDATION_REWARD."""
-    from flexlaunch_env.sim.scenarios import training_mixture
-
+def validation_env(config: dict[str, Any], seed: int) -> Any:
+    """The validation part of the train split for a run of ``seed``: ``training_cases``,
+    ``eval_episodes_per_scenario`` each, on env seeds of their own (seed + VALIDATION_SEED_OFFSET;
+    never the test split), scoring VALIDATION_REWARD. Runs of one seed meet the same episodes."""
     return build_env(
-        training_mixture(config["dispersion"], **config["env_kwargs"]),
+        training_cases(config),
         config["eval_episodes_per_scenario"],
         config["frame_stack"],
         seed + VALIDATION_SEED_OFFSET,
@@ -325,13 +341,11 @@ def train(
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
     from stable_baselines3.common.logger import configure
 
-    from flexlaunch_env.sim.scenarios import training_mixture
-
     config = load_config(config_path, algo)
     if timesteps is not None and (isinstance(timesteps, bool) or not isinstance(timesteps, int) or timesteps < 1):
         raise ValueError(f"--timesteps must be a positive integer, got {timesteps!r}")
     total = int(timesteps if timesteps is not None else config["n_timesteps"])
-    n_envs = config["envs_per_scenario"] * len(training_mixture(0.0))
+    n_envs = config["envs_per_scenario"] * len(training_cases(config))
     if algo == "ppo":  # PPO learns in whole rollouts: the total is rounded up to one, and said so
         rollout = config["hyperparams"]["n_steps"] * n_envs
         rounded = -(-total // rollout) * rollout
@@ -340,14 +354,13 @@ def train(
         total = rounded
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(seed)
-    scenarios = training_mixture(config["dispersion"], **config["env_kwargs"])
+    scenarios = training_cases(config)
     if progress:
         print(f"building the {len(scenarios)} training cases' model pools ({n_envs} envs)", flush=True)
     gamma = float(config["hyperparams"]["gamma"])  # required (load_config): the training reward reads it too
     env = build_env(
         scenarios, config["envs_per_scenario"], config["frame_stack"], seed, config["reward"], gamma, config["normalize_reward"]
     )
-    evaluation = scenarios
     eval_env = validation_env(config, seed)
     algorithm: Any = {"ppo": PPO, "sac": SAC}[algo]
     checkpoint = latest_checkpoint(out_dir) if resume else None
@@ -390,7 +403,7 @@ def train(
     validation = EvalCallback(
         eval_env,
         eval_freq=max(config["eval_freq_steps"] // n_envs, 1),
-        n_eval_episodes=len(evaluation) * config["eval_episodes_per_scenario"],
+        n_eval_episodes=eval_env.num_envs,  # one episode per validation env
         best_model_save_path=str(out_dir),
         log_path=str(out_dir),
         deterministic=True,

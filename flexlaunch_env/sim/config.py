@@ -205,7 +205,7 @@ class TaskConfig:
     pitch_command_deg: float = 2.0
     command: str = "step"
     command_schedule: tuple[tuple[float, float], ...] = ()
-    random_step_max_deg: float = 4.0
+    random_step_max_deg: float = 4.0  # the env's own; the train split sets 6 (scenarios.TRAINING_DISTRIBUTION)
     random_onset_max_s: float = 2.0
     episode_length_s: float = 10.0
     divergence_deg: float = 30.0

@@ -122,10 +122,12 @@ _VEHICLES: dict[str, dict[str, Any]] = {
 }
 _SENSORS: dict[str, dict[str, Any]] = {"ideal": {"sensor": "ideal"}, GYRO_LABEL: {"sensor": "gyro"}}
 _TURBULENCE = ("none", "moderate", "severe")
-# Random steps of up to +/-6 deg (onsets 0-2 s) on dispersion pool 0. 6 deg puts the test split's
-# 4 and 5 deg steps inside the draws, not at their edge: on +/-4 deg, PPO failed some +5 deg steps in
-# every seed and some -4 deg ones in two of five; the LQG holds +/-6 deg steps on 66 and 58 of 72
-# matrix episodes (the failures on the paper's sloshing), so the wider draws ask nothing infeasible.
+# Random steps of up to +/-6 deg (onsets 0-2 s; the env's own default is 4) on dispersion pool 0.
+# 6 deg puts the test split's 4 and 5 deg steps inside the draws, not at their edge: on +/-4 deg,
+# PPO failed some +5 deg steps in every seed and some -4 deg ones in two of five. The LQG holds
+# fixed +6 deg steps in 66 and -6 deg steps in 58 of 72 episodes over the 24 matrix cases (4
+# seeded episodes each, 1 without turbulence; nominal models; its failures all with the paper's
+# sloshing), so the wider draws ask nothing a controller here cannot do.
 TRAINING_DISTRIBUTION = {"command": "random_step", "random_step_max_deg": 6.0, "dispersion": 1.0}
 
 
