@@ -261,12 +261,15 @@ def test_config_reward_is_checked(tmp_path):
 def test_tried_variants_still_load(path):
     """Each variant config recorded in training/configs/variants loads as it is (so the
     README's commands that retrain it still run) and differs from its shipped config in the
-    training reward, its scaling or one hyperparameter, nothing else."""
+    training reward, its scaling or one hyperparameter, and in the train split's steps of when
+    it was tried (+/-4 deg, so retraining it reproduces what the README records), nothing else."""
     algo = path.stem.split("_")[0]
     variant, shipped = load_config(path, algo), load_config(CONFIGS / f"{algo}.yaml", algo)
-    differing = {key for key in shipped if variant[key] != shipped[key]}
+    assert variant["env_kwargs"] == {**shipped["env_kwargs"], "random_step_max_deg": 4.0}
+    differing = {key for key in shipped if variant[key] != shipped[key]} - {"env_kwargs"}
     changed = {key for key in shipped["hyperparams"] if variant["hyperparams"][key] != shipped["hyperparams"][key]}
-    assert differing and differing <= {"reward", "normalize_reward", "hyperparams"} and len(changed) <= 1
+    assert differing <= {"reward", "normalize_reward", "hyperparams"} and len(changed) <= 1
+    assert differing or path.stem.endswith("steps_4deg")  # only the steps_4deg variants change nothing else
 
 
 def test_linear_schedules_in_the_zoo_notation():

@@ -1,6 +1,6 @@
 # PPO for FlexLaunch-v2 (rl-baselines3-zoo style: one block per env id).
 # Trained on the randomised mixture of flexlaunch_env/sim/scenarios.py (training_mixture: the 24
-# benchmark cases x envs_per_scenario).
+# benchmark cases x envs_per_scenario, random steps of up to +/-6 deg: TRAINING_DISTRIBUTION).
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)

@@ -9,7 +9,7 @@ FlexLaunch-v2:
   envs_per_scenario: 2
   frame_stack: 16
   dispersion: 1.0
-  env_kwargs: {episode_length_s: 60.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
+  env_kwargs: {episode_length_s: 60.0, random_step_max_deg: 4.0}  # 60 s episodes; the +/-4 deg steps of the train split when it was tried
   policy: MlpPolicy
   policy_kwargs:
     net_arch: {pi: [64, 64], vf: [64, 64]}

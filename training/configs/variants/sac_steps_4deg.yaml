@@ -1,0 +1,26 @@
+# The shipped SAC config on the train split of before (+/-4 deg steps): how training/runs/sac_seed0-2
+# and the shipped SAC policy were trained (they were not retrained on +/-6 deg).
+FlexLaunch-v2:
+  algo: sac
+  reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
+  normalize_reward: false  # true: SB3 VecNormalize on the reward only
+  n_timesteps: 1000000  # 24 envs, one gradient step per vector step: about 42k updates (390-453 s here; 2M ran past 20 min beside other work)
+  envs_per_scenario: 1
+  frame_stack: 16
+  dispersion: 1.0
+  env_kwargs: {episode_length_s: 60.0, random_step_max_deg: 4.0}  # the +/-4 deg steps of the train split before it widened to +/-6
+  policy: MlpPolicy
+  policy_kwargs:
+    net_arch: [128, 128]
+  hyperparams:
+    learning_rate: 3.0e-4
+    buffer_size: 1000000
+    batch_size: 256
+    learning_starts: 10000
+    train_freq: 1
+    gradient_steps: 1
+    gamma: 0.995  # a 2 s horizon at 100 Hz (0.99: 1 s, shorter than the rigid loop's time constant)
+    tau: 0.005
+  eval_freq_steps: 200000
+  eval_episodes_per_scenario: 1
+  checkpoint_freq_steps: 500000
