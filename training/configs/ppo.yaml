@@ -20,7 +20,7 @@ FlexLaunch-v2:
     n_epochs: 10
     gamma: 0.995  # a 2 s horizon at 100 Hz (0.99: 1 s, shorter than the rigid loop's time constant)
     gae_lambda: 0.95
-    learning_rate: lin_3.0e-4  # linear to 0 (rl-baselines3-zoo notation): 0.970 of test episodes over 5 seeds against 0.954 (training/runs/README.md)
+    learning_rate: lin_3.0e-4  # linear to 0 (rl-baselines3-zoo notation): 0.970 of test episodes over 5 seeds against 0.954, on the +/-4 deg steps (training/runs/README.md)
     clip_range: 0.2
     ent_coef: 0.0
     max_grad_norm: 0.5
