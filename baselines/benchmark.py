@@ -553,7 +553,8 @@ def verdicts_markdown(verdicts: dict[str, dict[str, Any]], split_name: str = "te
         rows = [
             (
                 "holds 60 s wherever a classical controller does (on each such case the IQM over seeds of the success"
-                " rate is 1: with 4 or 5 seeds one seed may fail a case, with 3 none)",
+                " rate is 1: the IQM drops a quarter of the seeds, rounded down, at each end, so with 4-7 seeds one"
+                " seed may fail a case, with 3 none)",
                 f"{held['cases']} such cases; IQM over seeds below 1: {short or 'none'}; seeds failing an episode:"
                 f" {missed or 'none'}",
                 held["holds"],

@@ -262,14 +262,15 @@ def test_tried_variants_still_load(path):
     """Each variant config recorded in training/configs/variants loads as it is (so the
     README's commands that retrain it still run) and differs from its shipped config in the
     training reward, its scaling or one hyperparameter, and in the train split's steps of when
-    it was tried (+/-4 deg, so retraining it reproduces what the README records), nothing else."""
+    it was tried (every variant so far: +/-4 deg, so retraining it reproduces what the README
+    records), nothing else; a ``steps_4deg`` variant differs in the steps alone."""
     algo = path.stem.split("_")[0]
     variant, shipped = load_config(path, algo), load_config(CONFIGS / f"{algo}.yaml", algo)
     assert variant["env_kwargs"] == {**shipped["env_kwargs"], "random_step_max_deg": 4.0}
     differing = {key for key in shipped if variant[key] != shipped[key]} - {"env_kwargs"}
     changed = {key for key in shipped["hyperparams"] if variant["hyperparams"][key] != shipped["hyperparams"][key]}
     assert differing <= {"reward", "normalize_reward", "hyperparams"} and len(changed) <= 1
-    assert differing or path.stem.endswith("steps_4deg")  # only the steps_4deg variants change nothing else
+    assert bool(differing) != path.stem.endswith("steps_4deg")  # the steps_4deg variants change nothing else
 
 
 def test_linear_schedules_in_the_zoo_notation():
@@ -307,7 +308,9 @@ def test_runs_of_a_variant_config_are_named_by_it(tmp_path):
 def test_revalidation_replays_a_runs_own_validation(tmp_path):
     """``select.revalidated_scores`` flies a run's best model on the validation episodes its
     run first flew: for a run with one evaluation (so the best model is the one evaluated), it
-    gives back that evaluation's scores exactly; it refuses a config of another frame stack."""
+    gives back that evaluation's scores and failures exactly, and ``episodes_per_case`` more;
+    the run's digest is its config's, and differs for the +/-4 deg steps. It refuses a bad
+    episode count, a config of another frame stack and a run of another observation scale."""
     import yaml
 
     from training.select import revalidated_scores
@@ -359,3 +362,16 @@ def test_select_command_refuses_episodes_without_revalidate(capsys):
     with pytest.raises(SystemExit) as raised:
         select_main(["--revalidate", "--episodes", "0", "training/runs/ppo_seed0"])
     assert raised.value.code == 2 and "must be a positive integer, got '0'" in capsys.readouterr().err
+
+
+def test_committed_runs_record_the_digest_of_todays_config():
+    """The shipped PPO runs' ``validation_cases`` is the digest of today's ``ppo.yaml``: if the
+    train split or a default it resolves changes, this fails, and the runs' validation returns
+    no longer rank them against new runs (``select.choose`` refuses; ``--revalidate`` compares)."""
+    from training.train import validation_cases_digest
+
+    digest = validation_cases_digest(load_config(CONFIGS / "ppo.yaml", "ppo"))
+    runs = sorted((CONFIGS.parent / "runs").glob("ppo_seed*"))
+    assert len(runs) == 5
+    for run in [*runs, CONFIGS.parent / "policies" / "ppo"]:
+        assert json.loads((run / "metadata.json").read_text())["validation_cases"] == digest, run

@@ -108,9 +108,10 @@ def revalidated_scores(run_dir: Path, config_path: Path | None = None, episodes_
         config = {**config, "eval_episodes_per_scenario": episodes_per_case}
     if int(config["frame_stack"]) != int(metadata["frame_stack"]):
         raise ValueError(f"{run_dir} stacks {metadata['frame_stack']} frames, the config {config['frame_stack']}")
-    if not np.allclose(metadata["observation_scale"], train.OBSERVATION_SCALE):
+    recorded = np.asarray(metadata.get("observation_scale", []), dtype=float)
+    if recorded.shape != train.OBSERVATION_SCALE.shape or not np.allclose(recorded, train.OBSERVATION_SCALE):
         raise ValueError(
-            f"{run_dir} scaled its observations by {metadata['observation_scale']}, today's scale is"
+            f"{run_dir} scaled its observations by {recorded.tolist()}, today's scale is"
             f" {train.OBSERVATION_SCALE.tolist()}: its policy would read other inputs"
         )
     env = train.validation_env(config, int(metadata["seed"]))

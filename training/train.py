@@ -223,10 +223,11 @@ def training_cases(config: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def validation_cases_digest(config: dict[str, Any]) -> str:
-    """A fingerprint of what a run under ``config`` validates on: each train case's resolved env
-    configuration (``make_config``: every option with its default filled in, so 60 and 60.0 or
-    an option given at its default digest alike) and the episodes per case (sha256 of their
-    JSON, 16 hex digits). Runs of different digests validated on different cases, and their
+    """A fingerprint of what a run under ``config`` validates on: each train case's resolved
+    plant and task (``make_config``: every option with its default filled in, so 60 and 60.0 or
+    an option given at its default digest alike; how the batch runs and renders left out) and
+    the episodes per case (sha256 of their JSON, 16 hex digits). The vehicle file enters by its
+    name (None: the shipped one), not by its contents. Runs of different digests validated on different cases, and their
     validation returns do not rank them (``select.choose``; ``select.revalidated_scores`` flies
     them on today's)."""
     import dataclasses
@@ -239,10 +240,15 @@ def validation_cases_digest(config: dict[str, Any]) -> str:
             return {key: as_floats(item) for key, item in value.items()}
         if isinstance(value, list | tuple):
             return [as_floats(item) for item in value]
+        if isinstance(value, np.generic):
+            value = value.item()
         return float(value) if isinstance(value, int) and not isinstance(value, bool) else value
 
-    resolved = [as_floats(dataclasses.asdict(make_config(**case))) for case in training_cases(config)]
-    text = json.dumps({"cases": resolved, "episodes_per_case": config["eval_episodes_per_scenario"]}, sort_keys=True, default=str)
+    resolved = [
+        as_floats({"plant": dataclasses.asdict(env.plant), "task": dataclasses.asdict(env.task)})
+        for env in (make_config(**case) for case in training_cases(config))
+    ]
+    text = json.dumps({"cases": resolved, "episodes_per_case": config["eval_episodes_per_scenario"]}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
