@@ -182,8 +182,11 @@ def test_a_count_pickled_on_a_larger_machine_is_clamped_with_a_warning(monkeypat
 
 def test_model_building_on_one_blas_thread_gives_the_same_model():
     """Protects one_blas_thread's claim: building the dispersion pool with BLAS on one thread
-    (LauncherCore does) gives exactly the matrices the default thread pool gives, so the speed-up
-    (an 86-DOF eigh 80-120 ms against 1-2 ms with a busy core) changes no result."""
+    (LauncherCore does) gives the matrices the default thread pool gives to rounding, so the
+    speed-up (an 86-DOF eigh 80-120 ms against 1-2 ms with a busy core) changes no result beyond
+    it. Bit-identical on one machine; on another (OpenBLAS Haswell kernels, AMD EPYC) the
+    eigenvectors and the discrete phi differ by up to 6e-9 of their largest entry, so the test
+    holds 1e-7 of it."""
     from threadpoolctl import threadpool_limits
 
     from flexlaunch_env.sim.plant import actuator_limits, build_member, build_members
@@ -197,6 +200,9 @@ def test_model_building_on_one_blas_thread_gives_the_same_model():
     build_member.cache_clear()
     for ours, theirs in zip(core.members, again, strict=True):
         assert ours is not theirs
-        assert np.array_equal(ours.simulator.phi, theirs.simulator.phi)
-        assert np.array_equal(ours.loads.stacked, theirs.loads.stacked)
-        assert np.array_equal(ours.model.modes.shapes, theirs.model.modes.shapes)
+        for mine, pools in (
+            (ours.simulator.phi, theirs.simulator.phi),
+            (ours.loads.stacked, theirs.loads.stacked),
+            (ours.model.modes.shapes, theirs.model.modes.shapes),
+        ):
+            np.testing.assert_allclose(mine, pools, rtol=0.0, atol=1e-7 * np.max(np.abs(mine)))

@@ -41,7 +41,10 @@ def one_blas_thread() -> contextlib.AbstractContextManager[Any]:
     building and controller design (an 86-DOF generalised eigenproblem, a 30-state Riccati
     equation). OpenBLAS's thread pool costs more than it gives at these sizes, and with one core
     busy far more: an 86-DOF ``eigh`` measured 80-120 ms against 1-2 ms on one thread, a pool
-    member 80 against 10 ms. The results are bit-identical (a test holds it)."""
+    member 80 against 10 ms. The results agree with the thread pool's to rounding, amplified by
+    the eigenproblem: bit-identical on one machine here, within 6e-9 of each matrix's largest
+    entry on another (OpenBLAS's Haswell kernels on an AMD EPYC; a test holds 1e-7). Model
+    building always runs on one thread, so a result never depends on the BLAS threads."""
     from threadpoolctl import threadpool_limits
 
     return threadpool_limits(limits=1, user_api="blas")
