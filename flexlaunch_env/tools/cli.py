@@ -40,7 +40,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--json", type=Path, default=None, help="JSON file (default: OUT/benchmark.json)")
     bench.add_argument("--episodes", type=int, default=None, help="seeded episodes per scenario (default 20, quick 3)")
-    bench.add_argument("--quick", action="store_true", help="the paper's five figure cases, 3 episodes: under a minute")
+    bench.add_argument("--quick", action="store_true", help="the paper's five figure cases, 3 episodes: a minute or two")
     bench.add_argument(
         "--split",
         choices=["train", "test", "all"],
