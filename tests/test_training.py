@@ -361,7 +361,7 @@ def test_select_command_refuses_episodes_without_revalidate(capsys):
     assert raised.value.code == 2 and "--episodes goes with --revalidate" in capsys.readouterr().err
     with pytest.raises(SystemExit) as raised:
         select_main(["--revalidate", "--episodes", "0", "training/runs/ppo_seed0"])
-    assert raised.value.code == 2 and "must be a positive integer, got '0'" in capsys.readouterr().err
+    assert raised.value.code == 2 and "must be a positive integer, got 0" in capsys.readouterr().err
 
 
 def test_committed_runs_record_the_digest_of_todays_config():

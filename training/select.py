@@ -123,23 +123,13 @@ def revalidated_scores(run_dir: Path, config_path: Path | None = None, episodes_
     return Revalidation(-np.asarray(returns, dtype=float) / steps, np.asarray(lengths) < steps)
 
 
-def _positive_int(text: str) -> int:
-    import argparse
-
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
-    return value
-
-
 def main(arguments: list[str] | None = None) -> int:
     """``python -m training.select RUN...``: the runs table and the run that ships;
     ``--revalidate [--episodes N] RUN...``: each run's best model on today's validation episodes
     (N per case, default the config's), with the failures among them."""
     import argparse
+
+    from flexlaunch_env.tools.cli import _positive_int  # the flexlaunch commands' own check
 
     parser = argparse.ArgumentParser(prog="python -m training.select", description=main.__doc__)
     parser.add_argument("runs", nargs="+", type=Path)
