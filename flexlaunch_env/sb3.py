@@ -28,6 +28,9 @@ except ImportError as error:  # pragma: no cover - exercised only without the ex
     raise ImportError("the SB3 adapter needs stable-baselines3: pip install 'flexlaunch[rl]'") from error
 
 
+_COST_COLUMNS = [Output.THETA_CMD_RAD, Output.THETA_RAD, Output.LOAD_FRACTION, Output.ENGINE_MOMENT_N_M]
+
+
 class FlexLaunchSB3VecEnv(VecEnv):
     """FlexLaunch episodes stepped as batches, with SB3's autoreset semantics.
 
@@ -78,6 +81,9 @@ class FlexLaunchSB3VecEnv(VecEnv):
         self._actions = np.zeros(num_envs)
         self._last_cost = np.zeros(num_envs)
         self._failure_cost = np.repeat([config.task.failure_step_cost for config in configs], envs_per_core)
+        # task.step_cost's weights per env, one column per weight (cores may weigh differently)
+        self._cost_signals = np.zeros((num_envs, 6))  # theta_cmd, theta, load, moment, action, previous action
+        self._cost_weights = tuple(np.repeat([config.task.reward.cost_weights for config in configs], envs_per_core, axis=0).T)
         self._last_terminated = np.zeros(num_envs, dtype=bool)
         self._last_remaining = np.zeros(num_envs, dtype=np.int64)  # steps an episode ended early left unflown
 
@@ -135,18 +141,20 @@ class FlexLaunchSB3VecEnv(VecEnv):
         reward = np.concatenate([part[1] for part in parts])
         done = np.concatenate([part[2] for part in parts])
         infos = [info for part in parts for info in part[3]]
-        self._last_cost = np.concatenate([part[5] for part in parts])
+        self._last_cost = self._cost(self._cost_signals)
         self._last_terminated = np.array([bool(info.get("termination")) for info in infos])
         self._last_remaining = np.concatenate([part[4] for part in parts])
         return observation, reward.astype(np.float32), done, infos
 
     def _step_core(
         self, core: LauncherCore, rows: slice
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]], np.ndarray, np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]], np.ndarray]:
         previous = core.previous_action.copy()
         result = core.step(self._actions[rows])
         unflown = core.config.max_steps - core.step_count + 1  # read before the autoreset zeroes the count
-        cost = self._cost(core, result, previous)
+        # the step's cost signals, read before the autoreset overwrites the finished rows
+        signals = self._cost_signals[rows]
+        signals[:, :4], signals[:, 4], signals[:, 5] = result.outputs[:, _COST_COLUMNS], core.previous_action, previous
         observation, reward = result.observation, result.reward
         terminated, truncated = result.terminated, result.truncated
         done = terminated | truncated
@@ -162,18 +170,16 @@ class FlexLaunchSB3VecEnv(VecEnv):
                 }
             core.reset_rows(finished)  # as a single env's unseeded reset: its stream continues
             observation[finished] = core.initial_observation(finished)
-        return observation, reward, done, infos, unflown, cost
+        return observation, reward, done, infos, unflown
 
-    @staticmethod
-    def _cost(core: LauncherCore, result: Any, previous: np.ndarray) -> np.ndarray:
-        """c of each env's step (``task.step_cost``), capped at the divergence bound's cost."""
-        outputs, worst = result.outputs, core.config.task.failure_step_cost
-        error = outputs[:, Output.THETA_CMD_RAD] - outputs[:, Output.THETA_RAD]
-        weights = core.config.task.reward.cost_weights
-        load, moment = outputs[:, Output.LOAD_FRACTION], outputs[:, Output.ENGINE_MOMENT_N_M]
+    def _cost(self, signals: np.ndarray) -> np.ndarray:
+        """c of each env's step (``task.step_cost``), capped at the divergence bound's cost, from
+        the rows of ``_step_core``'s cost signals: once over every core of a mixture, not per core
+        (24 small numpy evaluations cost two thirds of a 48-env step)."""
+        command, theta, load, moment, action, previous = signals.T
         with np.errstate(over="ignore", invalid="ignore"):  # a diverged state: capped below
-            cost = task.step_cost(error, core.previous_action, previous, load, moment, weights)
-        return np.where(np.isfinite(cost), np.minimum(cost, worst), worst)
+            cost = task.step_cost(command - theta, action, previous, load, moment, self._cost_weights)
+        return np.where(np.isfinite(cost), np.minimum(cost, self._failure_cost), self._failure_cost)
 
     def close(self) -> None:
         return None

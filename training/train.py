@@ -47,7 +47,9 @@ CONFIG_KEYS = {
     "eval_freq_steps",
     "eval_episodes_per_scenario",
     "checkpoint_freq_steps",
+    "smoothness",
 }
+SMOOTHNESS_KEYS = ("temporal", "spatial", "sigma")  # CAPS's lambda_T, lambda_S and sigma (training/caps.py)
 
 
 # What the agent is trained on (config key ``reward``), from the env's per-step cost c
@@ -136,7 +138,23 @@ def load_config(path: Path, algo: str) -> dict[str, Any]:
         raise ValueError(f"{path}: normalize_reward must be true or false, got {config['normalize_reward']!r}")
     if config["reward"] not in TRAINING_REWARDS:
         raise ValueError(f"{path}: reward = {config['reward']!r}; choose one of {TRAINING_REWARDS}")
+    config["smoothness"] = _smoothness(config["smoothness"], algo, path)
     return config
+
+
+def _smoothness(value: Any, algo: str, path: Path) -> dict[str, float] | None:
+    """The config's ``smoothness``: null (none), or CAPS's weights for PPO (training/caps.py)."""
+    if value is None:
+        return None
+    if algo != "ppo":
+        raise ValueError(f"{path}: smoothness (CAPS) is implemented for ppo only; set it to null for {algo}")
+    if not isinstance(value, dict) or set(value) != set(SMOOTHNESS_KEYS):
+        raise ValueError(f"{path}: smoothness must be null or a mapping with exactly the keys {SMOOTHNESS_KEYS}, got {value!r}")
+    for key in SMOOTHNESS_KEYS:
+        entry = value[key]
+        if isinstance(entry, bool) or not isinstance(entry, int | float) or not math.isfinite(entry) or entry < 0:
+            raise ValueError(f"{path}: smoothness.{key} must be a finite number >= 0, got {entry!r}")
+    return {key: float(value[key]) for key in SMOOTHNESS_KEYS}
 
 
 def _vec_wrappers():
@@ -369,11 +387,16 @@ def train(
     )
     eval_env = validation_env(config, seed)
     algorithm: Any = {"ppo": PPO, "sac": SAC}[algo]
+    extra: dict[str, Any] = {}
+    if config["smoothness"] is not None:  # PPO with CAPS's smoothness phase; its models load with PPO.load
+        from training.caps import SmoothPPO
+
+        algorithm, extra = SmoothPPO, {"smoothness": config["smoothness"]}
     checkpoint = latest_checkpoint(out_dir) if resume else None
     if resume and checkpoint is None:
         raise ValueError(f"nothing to resume in {out_dir}: no {CHECKPOINT_PREFIX}_<steps>_steps.zip in its checkpoints/")
     if checkpoint is not None:
-        model = algorithm.load(checkpoint[0], env=env, device="cpu")
+        model = algorithm.load(checkpoint[0], env=env, device="cpu", **extra)
         buffer = checkpoint[0].parent / f"{CHECKPOINT_PREFIX}_replay_buffer_{checkpoint[1]}_steps.pkl"
         if algo == "sac" and buffer.is_file():
             model.load_replay_buffer(buffer)
@@ -402,6 +425,7 @@ def train(
             device="cpu",
             policy_kwargs=config["policy_kwargs"],
             verbose=0,
+            **extra,
             **hyperparameters(config["hyperparams"]),
         )
     model.set_logger(configure(str(out_dir), ["csv"]))
@@ -444,6 +468,7 @@ def train(
         "frame_stack": config["frame_stack"],
         "reward": config["reward"],
         "normalize_reward": bool(config["normalize_reward"]),
+        "smoothness": config["smoothness"],
         "validation_reward": VALIDATION_REWARD,
         "validation_episode_steps": validation_episode_steps(config),
         "validation_cases": validation_cases_digest(config),

@@ -25,6 +25,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.spatial import ConvexHull, QhullError
 
 from flexlaunch_env.model.layout import ALPHA, EPS_DDOT, FloatArray
@@ -43,7 +44,7 @@ class LoadModel:
     x_deflection_m: FloatArray
     x_moment_m: FloatArray
     stacked: FloatArray
-    eta_columns: FloatArray
+    eta_columns: NDArray[np.int64]  # the state's modal displacement columns
     yield_moment_n_m: FloatArray
     engine_inertia_kg_m2: float
     dynamic_pressure_pa: float

@@ -165,7 +165,8 @@ class EpisodeLog:
                 self.rec.log(f"{self.static_prefix}/mode_shapes/{label}", strip, static=True)
         options = {key: str(value) for key, value in self.core.config.options().items()}
         self.properties.setdefault("controller", self.label)
-        self.rec.send_property(self.property_name, rr.AnyValues(True, **{**options, **self._property_strings()}))
+        properties = {**options, **self._property_strings()}  # the recorder's own entries win over the options
+        self.rec.send_property(self.property_name, rr.AnyValues(drop_untyped_nones=True, **properties))
 
     def _property_strings(self) -> dict[str, str]:
         return {key: str(value) for key, value in self.properties.items()}
@@ -206,7 +207,7 @@ class EpisodeLog:
         self.rec.log(f"{self.base()}/events", rr.TextLog(f"{self.label}: {outcome} at t = {time_s:.2f} s", level=level))
         self.properties[f"ep{self.episode:03d}_termination"] = outcome
         self.properties[f"ep{self.episode:03d}_end_time_s"] = round(time_s, 6)
-        self.rec.send_property(self.property_name, rr.AnyValues(True, **self._property_strings()))
+        self.rec.send_property(self.property_name, rr.AnyValues(drop_untyped_nones=True, **self._property_strings()))
 
     def flush(self) -> None:
         """Send the buffered episode's series as columns (one call per signal), each named and coloured."""

@@ -5,6 +5,7 @@ FlexLaunch-v2:
   algo: ppo
   reward: log_cost
   normalize_reward: true
+  smoothness: null  # or CAPS smoothness for PPO: {temporal: lambda_T, spatial: lambda_S, sigma} (training/caps.py)
   n_timesteps: 6000000
   envs_per_scenario: 2
   frame_stack: 16

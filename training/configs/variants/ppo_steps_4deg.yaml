@@ -6,6 +6,7 @@ FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
   normalize_reward: false  # true: SB3 VecNormalize on the reward only
+  smoothness: null  # or CAPS smoothness for PPO: {temporal: lambda_T, spatial: lambda_S, sigma} (training/caps.py)
   n_timesteps: 6000000
   envs_per_scenario: 2
   frame_stack: 16
