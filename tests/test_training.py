@@ -257,19 +257,24 @@ def test_config_reward_is_checked(tmp_path):
         load_config(bad, "ppo")
 
 
+VARIANTS_ON_TODAYS_SPLIT = ("ppo_caps",)  # tried on the +/-6 deg steps of scenarios.TRAINING_DISTRIBUTION
+
+
 @pytest.mark.parametrize("path", sorted((CONFIGS / "variants").glob("*.yaml")), ids=lambda path: path.stem)
 def test_tried_variants_still_load(path):
     """Each variant config recorded in training/configs/variants loads as it is (so the
     README's commands that retrain it still run) and differs from its shipped config in the
-    training reward, its scaling or one hyperparameter, and in the train split's steps of when
-    it was tried (every variant so far: +/-4 deg, so retraining it reproduces what the README
-    records), nothing else; a ``steps_4deg`` variant differs in the steps alone."""
+    training reward, its scaling, the CAPS smoothness or one hyperparameter, and in the train
+    split's steps of when it was tried (+/-4 deg before the split widened, so retraining it
+    reproduces what the README records; today's split for VARIANTS_ON_TODAYS_SPLIT), nothing
+    else; a ``steps_4deg`` variant differs in the steps alone."""
     algo = path.stem.split("_")[0]
     variant, shipped = load_config(path, algo), load_config(CONFIGS / f"{algo}.yaml", algo)
-    assert variant["env_kwargs"] == {**shipped["env_kwargs"], "random_step_max_deg": 4.0}
+    steps = {} if path.stem in VARIANTS_ON_TODAYS_SPLIT else {"random_step_max_deg": 4.0}
+    assert variant["env_kwargs"] == {**shipped["env_kwargs"], **steps}
     differing = {key for key in shipped if variant[key] != shipped[key]} - {"env_kwargs"}
     changed = {key for key in shipped["hyperparams"] if variant["hyperparams"][key] != shipped["hyperparams"][key]}
-    assert differing <= {"reward", "normalize_reward", "hyperparams"} and len(changed) <= 1
+    assert differing <= {"reward", "normalize_reward", "hyperparams", "smoothness"} and len(changed) <= 1
     assert bool(differing) != path.stem.endswith("steps_4deg")  # the steps_4deg variants change nothing else
 
 

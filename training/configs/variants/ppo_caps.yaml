@@ -1,4 +1,8 @@
 # PPO with CAPS smoothness (training/caps.py): the shipped PPO config plus the smoothness phase.
+# Tried on today's train split: it never learnt to fly. Seed 0 (6M steps, 1177 s): training
+# episodes of 270-330 steps (2.7-3.3 s) from start to end, best validation mean score 850
+# (the shipped config's seed 0: 212, its training episodes 1600-2200 steps after 1.2M); seed 1
+# the same at 2.4M steps, stopped there. training/runs/README.md.
 # Trained on the randomised mixture of flexlaunch_env/sim/scenarios.py (training_mixture: the 24
 # benchmark cases x envs_per_scenario, random steps of up to +/-6 deg: TRAINING_DISTRIBUTION).
 FlexLaunch-v2:
