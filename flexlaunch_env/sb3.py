@@ -28,7 +28,8 @@ except ImportError as error:  # pragma: no cover - exercised only without the ex
     raise ImportError("the SB3 adapter needs stable-baselines3: pip install 'flexlaunch[rl]'") from error
 
 
-_COST_COLUMNS = [Output.THETA_CMD_RAD, Output.THETA_RAD, Output.LOAD_FRACTION, Output.ENGINE_MOMENT_N_M]
+# The step outputs task.step_cost reads, in the order _cost unpacks them.
+_COST_OUTPUTS = [Output.THETA_CMD_RAD, Output.THETA_RAD, Output.LOAD_FRACTION, Output.ENGINE_MOMENT_N_M]
 
 
 class FlexLaunchSB3VecEnv(VecEnv):
@@ -82,7 +83,9 @@ class FlexLaunchSB3VecEnv(VecEnv):
         self._last_cost = np.zeros(num_envs)
         self._failure_cost = np.repeat([config.task.failure_step_cost for config in configs], envs_per_core)
         # task.step_cost's weights per env, one column per weight (cores may weigh differently)
-        self._cost_signals = np.zeros((num_envs, 6))  # theta_cmd, theta, load, moment, action, previous action
+        # the last step's cost signals per env, filled core by core (_step_core), evaluated at once (_cost)
+        self._cost_outputs = np.zeros((num_envs, len(_COST_OUTPUTS)))
+        self._cost_action, self._cost_previous_action = np.zeros(num_envs), np.zeros(num_envs)
         self._cost_weights = tuple(np.repeat([config.task.reward.cost_weights for config in configs], envs_per_core, axis=0).T)
         self._last_terminated = np.zeros(num_envs, dtype=bool)
         self._last_remaining = np.zeros(num_envs, dtype=np.int64)  # steps an episode ended early left unflown
@@ -141,7 +144,7 @@ class FlexLaunchSB3VecEnv(VecEnv):
         reward = np.concatenate([part[1] for part in parts])
         done = np.concatenate([part[2] for part in parts])
         infos = [info for part in parts for info in part[3]]
-        self._last_cost = self._cost(self._cost_signals)
+        self._last_cost = self._cost()
         self._last_terminated = np.array([bool(info.get("termination")) for info in infos])
         self._last_remaining = np.concatenate([part[4] for part in parts])
         return observation, reward.astype(np.float32), done, infos
@@ -153,8 +156,8 @@ class FlexLaunchSB3VecEnv(VecEnv):
         result = core.step(self._actions[rows])
         unflown = core.config.max_steps - core.step_count + 1  # read before the autoreset zeroes the count
         # the step's cost signals, read before the autoreset overwrites the finished rows
-        signals = self._cost_signals[rows]
-        signals[:, :4], signals[:, 4], signals[:, 5] = result.outputs[:, _COST_COLUMNS], core.previous_action, previous
+        self._cost_outputs[rows] = result.outputs[:, _COST_OUTPUTS]
+        self._cost_action[rows], self._cost_previous_action[rows] = core.previous_action, previous
         observation, reward = result.observation, result.reward
         terminated, truncated = result.terminated, result.truncated
         done = terminated | truncated
@@ -172,13 +175,16 @@ class FlexLaunchSB3VecEnv(VecEnv):
             observation[finished] = core.initial_observation(finished)
         return observation, reward, done, infos, unflown
 
-    def _cost(self, signals: np.ndarray) -> np.ndarray:
-        """c of each env's step (``task.step_cost``), capped at the divergence bound's cost, from
-        the rows of ``_step_core``'s cost signals: once over every core of a mixture, not per core
-        (24 small numpy evaluations cost two thirds of a 48-env step)."""
-        command, theta, load, moment, action, previous = signals.T
+    def _cost(self) -> np.ndarray:
+        """c of each env's last step (``task.step_cost``), capped at the divergence bound's cost:
+        one evaluation over every core of a mixture from the signals ``_step_core`` stored (per
+        core, the 24 small numpy evaluations of the training mixture took a third of its 48-env
+        step: 1.5-1.9 ms against 0.9-1.1 ms, 3 rounds each, the same costs bit for bit)."""
+        command, theta, load, moment = self._cost_outputs.T
         with np.errstate(over="ignore", invalid="ignore"):  # a diverged state: capped below
-            cost = task.step_cost(command - theta, action, previous, load, moment, self._cost_weights)
+            cost = task.step_cost(
+                command - theta, self._cost_action, self._cost_previous_action, load, moment, self._cost_weights
+            )
         return np.where(np.isfinite(cost), np.minimum(cost, self._failure_cost), self._failure_cost)
 
     def close(self) -> None:

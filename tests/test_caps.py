@@ -4,6 +4,7 @@ policy, and the config's checks."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -14,6 +15,8 @@ pytest.importorskip("stable_baselines3")
 import gymnasium as gym
 import torch
 from stable_baselines3 import PPO
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.env_util import make_vec_env
 
 from training.caps import SmoothPPO, mean_action, next_step_rows
 from training.train import load_config, shipped_config
@@ -21,12 +24,23 @@ from training.train import load_config, shipped_config
 
 def test_temporal_pairs_stay_inside_one_env_and_one_episode():
     """Protects the temporal term from comparing two envs, or the last step of an episode with
-    the first of the next: rows are env-major (row = env * n_steps + t)."""
-    n_steps = 4
-    starts = np.zeros((n_steps, 2))  # SB3's (n_steps, n_envs) layout before flattening
-    starts[2, 0] = 1.0  # env 0's episode restarts at t = 2
-    flat = starts.swapaxes(0, 1).reshape(-1)  # SB3's swap_and_flatten
-    assert next_step_rows(flat, n_steps).tolist() == [0, 2, 4, 5, 6]
+    the first of the next, on SB3's own buffer: after ``get`` its observations are env-major
+    (row = env * n_steps + t) while ``episode_starts`` keeps its (n_steps, n_envs) layout."""
+    n_steps, n_envs = 4, 2
+    space = gym.spaces.Box(-1.0, 1.0, (2,))
+    buffer = RolloutBuffer(n_steps, space, space, device="cpu", n_envs=n_envs)
+    for t in range(n_steps):
+        observation = np.array([[t, 0.0], [t, 1.0]], dtype=np.float32)  # (time, env) in each row
+        starts = np.array([t == 2, False], dtype=np.float32)  # env 0's episode restarts at t = 2
+        buffer.add(observation, np.zeros((n_envs, 2)), np.zeros(n_envs), starts, torch.zeros(n_envs), torch.zeros(n_envs))
+    buffer.compute_returns_and_advantage(torch.zeros(n_envs), np.zeros(n_envs))
+    next(buffer.get(batch_size=None))  # flattens the observations as PPO's update does
+    rows = next_step_rows(buffer.episode_starts, n_steps)
+    pairs = [tuple(buffer.observations[row].tolist()) + tuple(buffer.observations[row + 1].tolist()) for row in rows]
+    # (t, env, t + 1, env): env 0 from t = 0 to 1 and 2 to 3 (not 1 to 2, across its reset), env 1 throughout
+    assert pairs == [(0, 0, 1, 0), (2, 0, 3, 0), (0, 1, 1, 1), (1, 1, 2, 1), (2, 1, 3, 1)]
+    with pytest.raises(ValueError, match=r"episode_starts must have shape \(n_steps=4, n_envs\)"):
+        next_step_rows(buffer.episode_starts.reshape(-1), n_steps)
 
 
 def _mean_jump(model: PPO) -> float:
@@ -37,17 +51,35 @@ def _mean_jump(model: PPO) -> float:
     return float((mean[rows + 1] - mean[rows]).abs().mean())
 
 
-def test_the_smoothness_phase_smooths_the_policy():
-    """Protects the phase from doing nothing: from the same seed and rollout, PPO with the temporal
-    term ends its update with a mean action that jumps less between steps than plain PPO's."""
-    jumps = []
-    for model_class, extra in ((PPO, {}), (SmoothPPO, {"smoothness": {"temporal": 10.0, "spatial": 0.0, "sigma": 0.0}})):
-        env = gym.make("Pendulum-v1")
-        model = model_class("MlpPolicy", env, n_steps=256, batch_size=64, n_epochs=2, seed=0, device="cpu", **extra)
-        model.learn(256)
-        jumps.append(_mean_jump(model))
-    plain, smooth = jumps
-    assert smooth < 0.5 * plain, (plain, smooth)
+def _after_one_update(smoothness: dict[str, float] | None) -> PPO:
+    env = make_vec_env("Pendulum-v1", n_envs=3, seed=0)
+    settings: dict[str, Any] = {"n_steps": 128, "batch_size": 64, "n_epochs": 2, "seed": 0, "device": "cpu"}
+    model = (
+        PPO("MlpPolicy", env, **settings)
+        if smoothness is None
+        else SmoothPPO("MlpPolicy", env, smoothness=smoothness, **settings)
+    )
+    model.learn(3 * 128)
+    return model
+
+
+def test_zero_weights_are_plain_ppo():
+    """Protects the weights' meaning: at zero, the phase leaves PPO's update as it is."""
+    plain = _after_one_update(None)
+    zero = _after_one_update({"temporal": 0.0, "spatial": 0.0, "sigma": 0.05})
+    for a, b in zip(plain.policy.parameters(), zero.policy.parameters(), strict=True):
+        assert torch.equal(a, b)
+
+
+@pytest.mark.parametrize("term", ["temporal", "spatial"])
+def test_the_smoothness_phase_smooths_the_policy(term):
+    """Protects each term from doing nothing: from the same seed and rollout (3 envs, so the
+    buffer's layout matters), PPO with the term ends its update with a mean action that jumps
+    less between steps than PPO's with zero weights."""
+    weights = {"temporal": 0.0, "spatial": 0.0, "sigma": 0.3}
+    baseline = _mean_jump(_after_one_update(weights))
+    smooth = _mean_jump(_after_one_update({**weights, term: 10.0}))
+    assert smooth < 0.7 * baseline, (baseline, smooth)
 
 
 def _config_with(tmp_path: Path, algo: str, smoothness: object) -> Path:

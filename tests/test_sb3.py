@@ -96,3 +96,33 @@ def test_pd_binds_to_the_sb3_adapter_and_its_mixture():
     mixed = FlexLaunchSB3VecEnv.mixture([{}, {"max_deflection_deg": 3.0}], 1)
     with pytest.raises(ValueError, match="differ in action scale, rate limit or dt"):
         bind_controller(PDController(), mixed)
+
+
+def test_mixture_step_costs_are_each_cores_own_cost():
+    """Protects the adapter's one cost evaluation over a mixture (``step_costs``, which the
+    training rewards and the validation score read): each env's cost is its own core's c, with
+    its own weights, the one whose exp(-c) the compiled step paid as the reward, capped at its
+    own case's divergence-bound cost, at which a terminated step counts."""
+    from flexlaunch_env.sb3 import FlexLaunchSB3VecEnv
+    from flexlaunch_env.sim.config import RewardWeights
+
+    cases = [
+        {"episode_length_s": 2.0},
+        {"episode_length_s": 2.0, "reward": RewardWeights(tracking=2.0, rate=5.0, actuator=1.0), "sensor": "ideal"},
+        {"episode_length_s": 2.0, "n_bending_modes": 0, "divergence_deg": 3.0},
+    ]
+    env = FlexLaunchSB3VecEnv.mixture(cases, 4, seed=3)
+    env.reset()
+    failure = env.failure_costs
+    assert len(set(failure)) == 3  # the cases' bounds differ, so a mix-up of rows would show
+    rng = np.random.default_rng(0)
+    terminated_seen = 0
+    for _ in range(300):
+        _, reward, _, _ = env.step(rng.uniform(-1.0, 1.0, (env.num_envs, 1)))
+        costs, ended = env.step_costs, env.step_terminated
+        np.testing.assert_array_equal(costs[ended], failure[ended])
+        flying = ~ended & (reward > 1e-30)
+        paid = np.maximum(reward[flying], np.exp(-failure[flying]))  # c is capped at the bound's cost
+        np.testing.assert_allclose(np.exp(-costs[flying]), paid, rtol=1e-6)  # the reward is float32
+        terminated_seen += int(ended.sum())
+    assert terminated_seen > 0

@@ -108,16 +108,20 @@ def test_benchmark_quick_writes_outputs(tmp_path):
         assert (out / name).is_file(), name
 
 
-@pytest.mark.parametrize("algo", ["ppo", "sac"])
-def test_an_interrupted_run_resumes_from_its_checkpoint(tmp_path, algo):
+@pytest.mark.parametrize(
+    "algo, smoothness", [("ppo", None), ("ppo", {"temporal": 1.0, "spatial": 0.5, "sigma": 0.05}), ("sac", None)]
+)
+def test_an_interrupted_run_resumes_from_its_checkpoint(tmp_path, algo, smoothness):
     """A run stopped after its first checkpoint continues to the full budget with --resume: the
     step count carries on, the first part's log is kept, the validation history and the reward
-    scale's running statistics carry over."""
+    scale's running statistics carry over; a CAPS run (smoothness) resumes as CAPS."""
     import yaml
 
     path = tiny_config(tmp_path, algo)
     document = yaml.safe_load(path.read_text())
-    document["FlexLaunch-v2"].update(checkpoint_freq_steps=200, eval_freq_steps=200, dispersion=0.0, normalize_reward=True)
+    document["FlexLaunch-v2"].update(
+        checkpoint_freq_steps=200, eval_freq_steps=200, dispersion=0.0, normalize_reward=True, smoothness=smoothness
+    )
     path.write_text(yaml.safe_dump(document))
     out = tmp_path / "run"
     train(algo, path, 5, out, timesteps=250, progress=False)  # as if stopped after the first part
@@ -134,6 +138,7 @@ def test_an_interrupted_run_resumes_from_its_checkpoint(tmp_path, algo):
 
     final = {"ppo": PPO, "sac": SAC}[algo].load(out / "final_model.zip", device="cpu")
     assert final.num_timesteps >= 500  # the full budget, counted across both parts
+    assert getattr(final, "smoothness", None) == smoothness and metadata["smoothness"] == smoothness
     timesteps = np.load(out / "evaluations.npz")["timesteps"]
     assert timesteps.min() <= metadata["resumed_from_steps"] < timesteps.max()
     if algo == "sac":

@@ -3,7 +3,7 @@ FlexLaunch-v2:
   algo: sac
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
   normalize_reward: false  # true: SB3 VecNormalize on the reward only
-  smoothness: null  # or CAPS smoothness for PPO: {temporal: lambda_T, spatial: lambda_S, sigma} (training/caps.py)
+  smoothness: null  # CAPS smoothness is PPO only (training/caps.py): null for sac
   n_timesteps: 1000000  # 24 envs, one gradient step per vector step: about 42k updates (390-453 s here; 2M ran past 20 min beside other work)
   envs_per_scenario: 1
   frame_stack: 16

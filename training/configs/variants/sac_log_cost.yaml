@@ -6,7 +6,7 @@ FlexLaunch-v2:
   algo: sac
   reward: log_cost
   normalize_reward: false
-  smoothness: null  # or CAPS smoothness for PPO: {temporal: lambda_T, spatial: lambda_S, sigma} (training/caps.py)
+  smoothness: null  # CAPS smoothness is PPO only (training/caps.py): null for sac
   n_timesteps: 1000000  # 24 envs, one gradient step per vector step: about 42k updates (501 s here; 2M ran past 20 min beside other work)
   envs_per_scenario: 1
   frame_stack: 16
