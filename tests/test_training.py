@@ -375,13 +375,15 @@ def test_select_command_refuses_episodes_without_revalidate(capsys):
 
 
 def test_committed_runs_record_the_digest_of_todays_config():
-    """The shipped PPO runs' ``validation_cases`` is the digest of today's ``ppo.yaml``: if the
-    train split or a default it resolves changes, this fails, and the runs' validation returns
-    no longer rank them against new runs (``select.choose`` refuses; ``--revalidate`` compares)."""
+    """The shipped PPO and SAC runs' ``validation_cases`` is the digest of today's ``ppo.yaml``
+    and ``sac.yaml``: if the train split or a default it resolves changes, this fails, and the
+    runs' validation returns no longer rank them against new runs (``select.choose`` refuses;
+    ``--revalidate`` compares)."""
     from training.train import validation_cases_digest
 
-    digest = validation_cases_digest(load_config(CONFIGS / "ppo.yaml", "ppo"))
-    runs = sorted((CONFIGS.parent / "runs").glob("ppo_seed*"))
-    assert len(runs) == 5
-    for run in [*runs, CONFIGS.parent / "policies" / "ppo"]:
-        assert json.loads((run / "metadata.json").read_text())["validation_cases"] == digest, run
+    for algo, seeds in (("ppo", 7), ("sac", 3)):
+        digest = validation_cases_digest(load_config(CONFIGS / f"{algo}.yaml", algo))
+        runs = sorted((CONFIGS.parent / "runs").glob(f"{algo}_seed*"))
+        assert len(runs) == seeds
+        for run in [*runs, CONFIGS.parent / "policies" / algo]:
+            assert json.loads((run / "metadata.json").read_text())["validation_cases"] == digest, run
