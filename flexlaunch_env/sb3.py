@@ -179,7 +179,8 @@ class FlexLaunchSB3VecEnv(VecEnv):
         """c of each env's last step (``task.step_cost``), capped at the divergence bound's cost:
         one evaluation over every core of a mixture from the signals ``_step_core`` stored (per
         core, the 24 small numpy evaluations of the training mixture took a third of its 48-env
-        step: 1.5-1.9 ms against 0.9-1.1 ms, 3 rounds each, the same costs bit for bit)."""
+        step: 1.9-2.4 ms against 1.2-1.5 ms, two interleaved rounds of three 2000-step runs on
+        a quiet 2-core machine, the same costs bit for bit)."""
         command, theta, load, moment = self._cost_outputs.T
         with np.errstate(over="ignore", invalid="ignore"):  # a diverged state: capped below
             cost = task.step_cost(

@@ -4,7 +4,7 @@ FlexLaunch-v2:
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
   normalize_reward: false  # true: SB3 VecNormalize on the reward only
   smoothness: null  # CAPS smoothness is PPO only (training/caps.py): null for sac
-  n_timesteps: 1000000  # 24 envs, one gradient step per vector step: about 42k updates (390-453 s here; 2M ran past 20 min beside other work)
+  n_timesteps: 1000000  # 24 envs, one gradient step per vector step: about 42k updates (1043-1299 s per seed here beside a PPO run, the last past 20 min; the +/-4 deg runs took 390-453 s on a faster machine)
   envs_per_scenario: 1
   frame_stack: 16
   dispersion: 1.0

@@ -2,9 +2,9 @@
 # First tried with two defects, since fixed (found in review): the temporal pairs read SB3's
 # episode starts in the wrong layout (pairs across resets kept, others dropped) and the phase
 # stepped PPO's own Adam (its momentum moved the policy at any weight). That run never learnt
-# to fly: seed 0 (6M steps, 1177 s) had training episodes of 270-330 steps (2.7-3.3 s) from
+# to fly: seed 0 (6M steps, 1177 s) had training episodes of 260-330 steps (2.6-3.3 s) from
 # start to end and a best validation mean score of 850 (the shipped config's seed 0: 212, its
-# episodes 1600-2200 steps after 1.2M); seed 1 the same at 2.4M steps, stopped there. The fixed
+# episodes a median 2103 steps after 1.2M); seed 1 the same, stopped at 2.6M steps. The fixed
 # phase: training/runs/README.md.
 # Trained on the randomised mixture of flexlaunch_env/sim/scenarios.py (training_mixture: the 24
 # benchmark cases x envs_per_scenario, random steps of up to +/-6 deg: TRAINING_DISTRIBUTION).

@@ -1,5 +1,5 @@
-# The shipped SAC config on the train split of before (+/-4 deg steps): how training/runs/sac_seed0-2
-# and the shipped SAC policy were trained (they were not retrained on +/-6 deg).
+# The shipped SAC config on the train split of before (+/-4 deg steps): how the previous SAC runs
+# and shipped policy were trained (git history; training/runs/sac_seed0-2 now train on +/-6 deg).
 FlexLaunch-v2:
   algo: sac
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
