@@ -82,10 +82,10 @@ class FlexLaunchSB3VecEnv(VecEnv):
         self._actions = np.zeros(num_envs)
         self._last_cost = np.zeros(num_envs)
         self._failure_cost = np.repeat([config.task.failure_step_cost for config in configs], envs_per_core)
-        # task.step_cost's weights per env, one column per weight (cores may weigh differently)
         # the last step's cost signals per env, filled core by core (_step_core), evaluated at once (_cost)
         self._cost_outputs = np.zeros((num_envs, len(_COST_OUTPUTS)))
         self._cost_action, self._cost_previous_action = np.zeros(num_envs), np.zeros(num_envs)
+        # task.step_cost's weights per env, one column per weight (cores may weigh differently)
         self._cost_weights = tuple(np.repeat([config.task.reward.cost_weights for config in configs], envs_per_core, axis=0).T)
         self._last_terminated = np.zeros(num_envs, dtype=bool)
         self._last_remaining = np.zeros(num_envs, dtype=np.int64)  # steps an episode ended early left unflown
