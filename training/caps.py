@@ -6,9 +6,9 @@ Reinforcement Learning", ICRA 2021) adds to the policy's loss
     lambda_T * D(mu(s_t), mu(s_t+1)) + lambda_S * D(mu(s), mu(s~)),   s~ ~ N(s, sigma^2)
 
 with D the Euclidean distance between the policy's mean actions (for this env's one action, the
-absolute difference): the temporal term penalises a
-mean action that jumps from one step to the next (the chatter of an unlucky PPO seed, issue #14),
-the spatial term one that jumps between nearby observations (a high-gain policy). Both act on the
+absolute difference): the temporal term penalises a mean action that jumps from one step to the
+next (the chatter of an unlucky PPO seed, issue #14), the spatial term one that jumps between
+nearby observations (a high-gain policy). Both act on the
 mean action directly, not through the noisy advantage estimate, and leave the exploration noise
 alone (a penalty on the sampled actions' rate in the reward would also punish the noise).
 
@@ -76,10 +76,9 @@ class SmoothPPO(PPO):
         lambda_t, lambda_s, sigma = (self.smoothness[key] for key in SMOOTHNESS_KEYS)
         if lambda_t == 0.0 and lambda_s == 0.0:
             return
-        if getattr(self, "_smoothness_optimizer", None) is None:
+        if self._smoothness_optimizer is None:  # None after a load too: a resumed run starts it afresh
             self._smoothness_optimizer = torch.optim.Adam(self.policy.parameters())
         optimizer = self._smoothness_optimizer
-        assert optimizer is not None
         for group in optimizer.param_groups:
             group["lr"] = self.policy.optimizer.param_groups[0]["lr"]  # PPO's, on its schedule
         buffer = self.rollout_buffer
