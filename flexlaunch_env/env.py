@@ -95,6 +95,7 @@ class FlexLaunchEnv(gym.Env[np.ndarray, np.ndarray]):
     rotation as +dphi/dx, behind its Figs. 13-14; a diagnostic), turbulence ("none" | "light" | "moderate" | "severe" | sigma_w
     in m/s), pitch_command_deg (2), command ("step" | "random_step" | "schedule"),
     command_schedule (((t_s, deg), ...)), random_step_max_deg, random_onset_max_s,
+    random_step_every_s (0: one random step; > 0: a new random level this often, a staircase),
     episode_length_s (10), control_rate_hz (100), substeps (10), observation ("sensed" |
     "full"), sensor_angle_noise_rad, sensor_rate_noise_rad_s, sensor_angle_bias_rad,
     sensor_rate_bias_rad_s (each channel its own error), max_deflection_deg, max_rate_deg_s,

@@ -137,6 +137,8 @@ def test_the_shared_sensor_options_are_retired_with_their_replacements(retired):
         ({"command": "random_step", "random_step_max_deg": 35.0}, "random_step_max_deg = 35 deg"),
         ({"command": "schedule", "command_schedule": ((0.0, 2.0), (1.0, 31.0))}, "command_schedule = 31 deg"),
         ({"command": "step", "command_schedule": ((0.0, 2.0),)}, "command_schedule is read only with command = 'schedule'"),
+        ({"random_step_every_s": 10.0}, "random_step_every_s = 10 s is read only with command = 'random_step'"),
+        ({"command": "random_step", "random_step_every_s": -1.0}, "random_step_every_s"),
         ({"divergence_deg": 120.0}, r"divergence_deg = 120 must lie in \(0, 90\]"),
         ({"turbulence": 1e6}, r"sigma_w in \[0, 30\] m/s"),
     ],

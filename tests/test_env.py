@@ -119,6 +119,30 @@ def test_100k_random_steps_stay_finite():
         assert np.all(np.isfinite(observation)) and np.all(np.isfinite(reward))
 
 
+def test_a_random_staircase_changes_level_every_period_within_the_step_range():
+    """random_step_every_s = 10 over 60 s (the PD flies 3 deg levels): the command the env
+    reports changes first at the step's onset (< 2 s), then every 10 s, and each level and each
+    change stay within random_step_max_deg."""
+    max_deg, every_s = 3.0, 10.0
+    env = gym.make(
+        "FlexLaunch-v2", command="random_step", random_step_max_deg=max_deg, random_step_every_s=every_s, episode_length_s=60.0
+    )
+    observation, _ = env.reset(seed=3)
+    commands_deg, times_s = [0.0], [0.0]
+    terminated = truncated = False
+    while not (terminated or truncated):
+        observation, _, terminated, truncated, info = env.step(pd_action(observation))
+        commands_deg.append(math.degrees(info["theta_cmd_rad"]))
+        times_s.append(info["time_s"])
+    assert truncated and not terminated
+    changes = np.flatnonzero(np.diff(commands_deg)) + 1
+    change_times_s = np.asarray(times_s)[changes]
+    assert len(changes) == 6 and change_times_s[0] < 2.0
+    np.testing.assert_allclose(np.diff(change_times_s), every_s, atol=0.011)  # a level starts on the step after its due time
+    levels = np.asarray(commands_deg)[changes]
+    assert np.all(np.abs(levels) <= max_deg) and np.all(np.abs(np.diff(levels)) <= max_deg)
+
+
 def test_paper_pd_cases():
     """The paper's PD on the paper's cases: flexible with ideal sensors holds 2 deg (mean of
     the last 3 s, severe turbulence), as do gyros at 21.5 m with spring-mass sloshing (fig15,

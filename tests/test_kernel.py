@@ -27,6 +27,7 @@ CASES = [
     {"sensor_rate_noise_rad_s": 3e-4, "sensor_angle_bias_rad": -2e-4},
     {"command": "schedule", "command_schedule": ((0.0, 1.0), (0.3, -2.0))},
     {"dispersion": 1.0, "dispersion_pool": 5, "command": "random_step"},
+    {"command": "random_step", "random_onset_max_s": 0.1, "random_step_every_s": 0.15},  # a staircase, 3-4 levels an episode
     {"n_bending_modes": 2, "sloshing": "paper", "sensor": "ideal", "substeps": 3, "control_rate_hz": 50.0},
     {"max_rate_deg_s": 20.0, "max_deflection_deg": 2.0, "divergence_deg": 5.0},
 ]

@@ -63,6 +63,17 @@ def test_commands():
     np.testing.assert_allclose(onset, [0.0, 1.0, 2.0])
 
 
+def test_a_random_staircase_level_stays_within_the_step_range_and_the_largest_step():
+    """The next level is uniform over [max(-M, level - M), min(M, level + M)]: every level a
+    single random step could have drawn, no change beyond M (M = 6 deg here)."""
+    levels = np.radians([0.0, 5.0, -6.0, 2.0])
+    low = task.next_random_level(np.zeros(4), levels, 6.0)
+    high = task.next_random_level(np.ones(4), levels, 6.0)
+    np.testing.assert_allclose(np.degrees(low), [-6.0, -1.0, -6.0, -4.0], atol=1e-12)
+    np.testing.assert_allclose(np.degrees(high), [6.0, 6.0, 0.0, 6.0], atol=1e-12)
+    np.testing.assert_allclose(np.degrees(task.next_random_level(np.full(4, 0.5), levels, 6.0)), [0.0, 2.5, -3.0, 1.0])
+
+
 def test_measurement_and_observation():
     exact = np.array([[0.01, 0.02]])
     measured = task.measured(exact, 0.001, 0.002, np.array([[1.5]]))

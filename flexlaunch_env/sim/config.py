@@ -207,6 +207,7 @@ class TaskConfig:
     command_schedule: tuple[tuple[float, float], ...] = ()
     random_step_max_deg: float = 4.0  # the env's own; the train split sets 6 (scenarios.TRAINING_DISTRIBUTION)
     random_onset_max_s: float = 2.0
+    random_step_every_s: float = 0.0  # 0: one random step per episode; > 0: a new level this often (task.next_random_level)
     episode_length_s: float = 10.0
     divergence_deg: float = 30.0
     observation: str = "sensed"
@@ -218,6 +219,12 @@ class TaskConfig:
         for name in ("episode_length_s", "divergence_deg", "random_step_max_deg"):
             _require_positive(name, getattr(self, name))
         _require_non_negative("random_onset_max_s", self.random_onset_max_s)
+        _require_non_negative("random_step_every_s", self.random_step_every_s)
+        if self.random_step_every_s > 0 and self.command != "random_step":
+            raise ValueError(
+                f"random_step_every_s = {self.random_step_every_s:g} s is read only with command = 'random_step',"
+                f" not {self.command!r}"
+            )
         _require_finite("pitch_command_deg", self.pitch_command_deg)
         if not isinstance(self.reward, RewardWeights):
             raise ValueError(f"reward must be a RewardWeights, got {type(self.reward).__name__}")

@@ -389,8 +389,31 @@ class LauncherCore:
         elif resetting.dtype != np.bool_ or resetting.shape != (self.n_envs,):
             raise ValueError(f"resetting must be a bool array of shape ({self.n_envs},), got {resetting.dtype} {resetting.shape}")
         if self.config.backend == "numpy":
-            return self._step_reference_resetting(action, resetting)
-        return self.step_compiled(action, resetting)
+            result = self._step_reference_resetting(action, resetting)
+        else:
+            result = self.step_compiled(action, resetting)
+        if self.config.task.random_step_every_s > 0:
+            self._next_levels(result)
+        return result
+
+    def _next_levels(self, result: StepResult) -> None:
+        """A random staircase (``random_step_every_s``): each flying env whose level has been held
+        that long draws its next one (``task.next_random_level``) from its stream, from the next
+        step on (the command is a step of the new level with its onset there)."""
+        task_config = self.config.task
+        time_s = self.time_s()
+        due = (time_s + task.STEP_CLOCK_SLACK_S >= self.onset_s + task_config.random_step_every_s) & ~(
+            result.terminated | result.truncated
+        )
+        rows = np.flatnonzero(due)
+        if not rows.size:
+            return
+        streams = self.streams[rows]  # a copy: the draw advances it, then it is written back
+        self.amplitude_rad[rows] = task.next_random_level(
+            uniforms(streams), self.amplitude_rad[rows], task_config.random_step_max_deg
+        )
+        self.onset_s[rows] = time_s[rows] + self.config.plant.dt_s
+        self.streams[rows] = streams
 
     def step_compiled(self, action: FloatArray, resetting: np.ndarray) -> StepResult:
         """The compiled step (``kernel.py``); equal to ``step_reference`` to round-off."""

@@ -45,6 +45,16 @@ def random_step(amplitude_draw: Any, onset_draw: Any, max_deg: float, onset_max_
     return amplitude_deg * (np.pi / 180.0), onset_max_s * onset_draw
 
 
+def next_random_level(draw: Any, level_rad: Any, max_deg: float) -> Any:
+    """The next level of a random staircase (``random_step_every_s`` > 0) from a uniform draw in
+    [0, 1): uniform over the levels within ``max_deg`` of both zero and the current level, so
+    every level lies in the single step's range and no change is larger than its largest step."""
+    max_rad = max_deg * (np.pi / 180.0)
+    low = np.maximum(-max_rad, level_rad - max_rad)
+    high = np.minimum(max_rad, level_rad + max_rad)
+    return low + (high - low) * draw
+
+
 def measured(exact: Any, bias: Any, noise: Any, draw: Any) -> Any:
     """A sensor reading: the exact output plus its ``bias`` and ``noise`` times a standard normal
     ``draw``, channel by channel (the angle: ``sensor_angle_bias_rad``, ``sensor_angle_noise_rad``;
