@@ -134,12 +134,12 @@ def run_episodes(
     previous = np.zeros(n)  # the previous (clipped) action, as the reward's rate term reads it
     weights = env.config.task.reward.cost_weights
     sums = {key: np.zeros(n) for key in ("itae", "square", "rate_time", "duration")}
-    peaks = {key: np.zeros(n) for key in ("theta", "eps", "eps_rate", "moment", "deflection", "load")}
+    peaks = np.zeros((len(PEAKED), n))
     last_outside = np.zeros(n)
     trace: dict[str, list[np.ndarray]] = {
         key: [] for key in ("time_s", *TRACED, *(f"{k}:min" for k in TRACED), *(f"{k}:max" for k in TRACED))
     }
-    window: dict[str, np.ndarray] = {}
+    window: list[np.ndarray] = []
     state, episode_start = None, np.ones(n, dtype=bool)
     for step in range(steps):
         action, state = controller.predict(observation, state, episode_start, deterministic=True)
@@ -163,17 +163,18 @@ def run_episodes(
             break
     flown_steps = np.where(np.isnan(failure_time), steps, np.round(np.nan_to_num(failure_time) / dt) - 1)
     score = (cost_sum + worst * (steps - flown_steps)) / steps
+    peak = dict(zip(PEAKED, peaks, strict=True))
     metrics = {
         "itae_deg_s2": np.degrees(sums["itae"]),
         "rms_error_deg": np.degrees(np.sqrt(sums["square"] / np.maximum(sums["duration"], dt))),
-        "overshoot_pct": 100.0 * np.maximum(peaks["theta"] - abs(step_rad), 0.0) / abs(step_rad),
+        "overshoot_pct": 100.0 * np.maximum(peak["theta"] - abs(step_rad), 0.0) / abs(step_rad),
         "settling_time_s": last_outside,
-        "peak_eps_deg": np.degrees(peaks["eps"]),
-        "peak_eps_rate_deg_s": np.degrees(peaks["eps_rate"]),
+        "peak_eps_deg": np.degrees(peak["eps"]),
+        "peak_eps_rate_deg_s": np.degrees(peak["eps_rate"]),
         "rate_limit_time_s": sums["rate_time"],
-        "peak_actuator_moment_n_m": peaks["moment"],
-        "peak_deflection_mm": 1000.0 * peaks["deflection"],
-        "peak_load_fraction": peaks["load"],
+        "peak_actuator_moment_n_m": peak["moment"],
+        "peak_deflection_mm": 1000.0 * peak["deflection"],
+        "peak_load_fraction": peak["load"],
     }
     if env.config.task.command == "random_step":  # a random amplitude per episode: no one step to compare with
         metrics["overshoot_pct"][:] = math.nan
@@ -205,15 +206,20 @@ def _step_size_rad(env: Any) -> float:
     return math.radians(task.pitch_command_deg)
 
 
+PEAKED = ("theta", "eps", "eps_rate", "moment", "deflection", "load")  # run_episodes' peaks, in _accumulate's order
+
+
 def _accumulate(
     info: dict[str, np.ndarray],
     alive: np.ndarray,
     sums: dict[str, np.ndarray],
-    peaks: dict[str, np.ndarray],
+    peaks: np.ndarray,
     last_outside: np.ndarray,
     dt: float,
     step_rad: float,
 ) -> None:
+    """A step's share of the episode sums and peaks (``peaks``: one row per ``PEAKED`` signal,
+    updated in place) of the envs still flying."""
     error = np.abs(info["theta_cmd_rad"] - info["theta_rad"])
     time_s = info["time_s"]
     live = alive.astype(float)
@@ -221,15 +227,17 @@ def _accumulate(
     sums["square"] += live * error**2 * dt
     sums["duration"] += live * dt
     sums["rate_time"] += live * info["time_on_rate_limit_s"]
-    for key, signal in (
-        ("theta", np.sign(step_rad) * info["theta_rad"]),
-        ("eps", np.abs(info["eps_rad"])),
-        ("eps_rate", np.abs(info["eps_dot_rad_s"])),
-        ("moment", np.abs(info["engine_moment_n_m"])),
-        ("deflection", info["peak_deflection_m"]),
-        ("load", info["load_fraction"]),
-    ):
-        peaks[key] = np.where(alive, np.maximum(peaks[key], signal), peaks[key])
+    signals = np.stack(
+        (
+            np.sign(step_rad) * info["theta_rad"],
+            np.abs(info["eps_rad"]),
+            np.abs(info["eps_dot_rad_s"]),
+            np.abs(info["engine_moment_n_m"]),
+            info["peak_deflection_m"],
+            info["load_fraction"],
+        )
+    )
+    np.copyto(peaks, np.maximum(peaks, signals), where=alive)
     outside = alive & (error > SETTLING_BAND * abs(step_rad))
     last_outside[outside] = time_s[outside]
 
@@ -248,9 +256,12 @@ TRACED = {  # trace key -> (info key, factor): the signals the paper's Figs. 8-1
 }
 
 
+TRACE_FACTORS = np.array([factor for _, factor in TRACED.values()])[:, None]
+
+
 def _record_trace(
     trace: dict[str, list[np.ndarray]],
-    window: dict[str, np.ndarray],
+    window: list[np.ndarray],
     info: dict[str, np.ndarray],
     alive: np.ndarray,
     time_s: float,
@@ -258,20 +269,20 @@ def _record_trace(
 ) -> None:
     """Every episode's traced signals, one sample per TRACE_EVERY steps, with each window's
     minimum and maximum (so an oscillation faster than the sampling shows as a band, not as
-    an alias); nan once an episode has ended."""
-    for key, (source, factor) in TRACED.items():
-        value = np.where(alive, info[source] * factor, math.nan)
-        if f"{key}:min" in window:
-            window[f"{key}:min"] = np.fmin(window[f"{key}:min"], value)
-            window[f"{key}:max"] = np.fmax(window[f"{key}:max"], value)
-        else:
-            window[f"{key}:min"], window[f"{key}:max"] = value, value
-        if close:
-            trace[key].append(value)
+    an alias); nan once an episode has ended. ``window``: the open window's (minimum, maximum),
+    one row per ``TRACED`` signal, or empty."""
+    value = np.where(alive, np.stack([info[source] for source, _ in TRACED.values()]) * TRACE_FACTORS, math.nan)
+    if window:
+        window[0], window[1] = np.fmin(window[0], value), np.fmax(window[1], value)
+    else:
+        window[:] = [value, value]
     if close:
         trace["time_s"].append(np.array([time_s]))  # the batch's clock: an env that ended restarts its own
-        for key, value in window.items():
-            trace[key].append(np.where(alive, value, math.nan))
+        low, high = np.where(alive, window[0], math.nan), np.where(alive, window[1], math.nan)
+        for index, key in enumerate(TRACED):
+            trace[key].append(value[index])
+            trace[f"{key}:min"].append(low[index])
+            trace[f"{key}:max"].append(high[index])
         window.clear()
 
 
@@ -356,9 +367,13 @@ def stratified_iqm_ci(groups: list[np.ndarray], seed: int = 0, resamples: int = 
     """95 % percentile-bootstrap interval of the IQM of all values, resampling each group (a
     scenario's episodes) with replacement within itself (stratified, as rliable does)."""
     rng = np.random.default_rng(seed)
-    estimates = np.empty(resamples)
-    for r in range(resamples):
-        estimates[r] = iqm(np.concatenate([group[rng.integers(0, group.size, group.size)] for group in groups]))
+    sizes = [group.size for group in groups]
+    bounds = np.cumsum([0, *sizes])
+    samples = np.empty((resamples, bounds[-1]))
+    for r in range(resamples):  # the draws in the order of one resample after the other
+        for group, size, start in zip(groups, sizes, bounds, strict=False):
+            samples[r, start : start + size] = group[rng.integers(0, size, size)]
+    estimates = scipy.stats.trim_mean(samples, 0.25, axis=1)  # iqm of each resample, in one call
     low, high = np.percentile(estimates, [2.5, 97.5])
     return float(low), float(high)
 
@@ -733,6 +748,19 @@ def scenario_seed(seed: int, name: str) -> int:
 BAND_PERCENTILES = (10.0, 50.0, 90.0)
 
 
+def nan_percentile_rows(values: np.ndarray, percentile: float) -> np.ndarray:
+    """``np.nanpercentile(values, percentile, axis=1)``, equal to it bit for bit, without its
+    one call per row: the rows with k finite values as one ``np.percentile`` over their k
+    smallest (nan sorts last), for each k; nan where a row has none."""
+    ordered = np.sort(values, axis=1)
+    counts = np.count_nonzero(~np.isnan(values), axis=1)
+    result = np.full(values.shape[0], math.nan)
+    for count in np.unique(counts[counts > 0]):
+        rows = counts == count
+        result[rows] = np.percentile(ordered[rows, :count], percentile, axis=1)
+    return result
+
+
 def _decimated(trace: dict[str, Any]) -> dict[str, Any]:
     """The traces as the plots read them: time, then per signal the median over the episodes
     still flying of the sampled value, the 10th percentile of each window's minimum and the 90th
@@ -749,9 +777,9 @@ def _decimated(trace: dict[str, Any]) -> dict[str, Any]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # all-nan samples: every episode has ended
         for key in TRACED:
-            low = np.nanpercentile(trace[f"{key}:min"], BAND_PERCENTILES[0], axis=1)
-            mid = np.nanpercentile(trace[key], BAND_PERCENTILES[1], axis=1)
-            high = np.nanpercentile(trace[f"{key}:max"], BAND_PERCENTILES[2], axis=1)
+            low = nan_percentile_rows(trace[f"{key}:min"], BAND_PERCENTILES[0])
+            mid = nan_percentile_rows(trace[key], BAND_PERCENTILES[1])
+            high = nan_percentile_rows(trace[f"{key}:max"], BAND_PERCENTILES[2])
             bands[key] = {
                 name: [None if not math.isfinite(value) else float(f"{value:.4g}") for value in values]
                 for name, values in (("p10", low), ("p50", mid), ("p90", high))

@@ -292,3 +292,28 @@ def test_rl_verdicts_check_issue_14s_bar(change, failed, undecided):
         failing = ", ".join(str(k) for k in range(change.get("fail_seeds", 1)))
         assert f"seeds failing an episode: test/fig15: seed {failing}" in text
         assert verdict["holds_where_classical_holds"]["every_seed_holds"] is False
+
+
+def test_the_band_percentiles_equal_numpys_nanpercentile_bit_for_bit():
+    """``nan_percentile_rows`` replaces np.nanpercentile(axis=1) (one Python call per row, most of
+    a --quick run's time) in the trace bands: rows with some, all and no episodes ended."""
+    rng = np.random.default_rng(5)
+    values = rng.standard_normal((60, 20)) * 10.0 ** rng.uniform(-4, 4, (60, 1))
+    values[rng.random(values.shape) < 0.4] = np.nan
+    values[3] = np.nan
+    values[4] = rng.standard_normal(20)
+    for percentile in (10.0, 50.0, 90.0):
+        with np.errstate(all="ignore"), pytest.warns(RuntimeWarning):  # numpy warns on the all-nan row
+            expected = np.nanpercentile(values, percentile, axis=1)
+        np.testing.assert_array_equal(benchmark.nan_percentile_rows(values, percentile), expected)
+
+
+def test_the_stratified_bootstrap_draws_each_resample_as_a_loop_would():
+    """One trim_mean over all resamples gives the interval of one iqm per resample, each drawn
+    group by group: the same draws and the same estimates, so the interval is unchanged."""
+    groups = [np.random.default_rng(k).standard_normal(size) ** 3 for k, size in enumerate((1, 7, 20, 3))]
+    rng = np.random.default_rng(11)
+    estimates = [
+        benchmark.iqm(np.concatenate([group[rng.integers(0, group.size, group.size)] for group in groups])) for _ in range(400)
+    ]
+    assert benchmark.stratified_iqm_ci(groups, seed=11, resamples=400) == tuple(np.percentile(estimates, [2.5, 97.5]))
