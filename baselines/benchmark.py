@@ -118,31 +118,62 @@ def run_episodes(
     instead (``n_episodes`` and ``seed`` unused: a Monte Carlo chunk). ``keep_trace``: record
     every episode's time histories (``TRACED``); ``linear``: the bound controller's linear
     verdict per model."""
+    (batch,) = run_side_by_side(
+        [controller], scenario, n_episodes, seed, horizon_s, seeds=seeds, keep_trace=keep_trace, linear=linear
+    )
+    return batch
+
+
+def run_side_by_side(
+    controllers: Sequence[Controller],
+    scenario: dict[str, Any],
+    n_episodes: int,
+    seed: int,
+    horizon_s: float = HORIZON_S,
+    *,
+    seeds: Sequence[int] | None = None,
+    keep_trace: bool = True,
+    linear: bool = True,
+) -> list[EpisodeBatch]:
+    """``run_episodes`` of each controller, all in one batch: controller k flies rows k n to
+    (k + 1) n - 1 on the episodes (seeds) it flies alone, and reads and drives only those. The
+    env's rows do not depend on each other or on the batch (kernel.py), so each controller's
+    results are bit for bit its results alone; the env's step, and the bookkeeping here, are
+    paid once per step for all of them (the benchmark's RL seeds share a batch)."""
     options = {**scenario, "episode_length_s": horizon_s}
     deterministic = seeds is None and is_deterministic(make_config(**options))  # from the options: no env built to ask
     n = len(seeds) if seeds is not None else (1 if deterministic else n_episodes)
-    env = FlexLaunchVectorEnv(num_envs=n, **options)
-    controller = bind_controller(controller, env)
-    observation, _ = env.reset(seed=list[int | None](seeds) if seeds is not None else seed)
+    episode_seeds = list(seeds) if seeds is not None else [seed] if deterministic else [seed + i for i in range(n)]
+    blocks = [slice(k * n, (k + 1) * n) for k in range(len(controllers))]
+    batch_size = n * len(controllers)
+    env = FlexLaunchVectorEnv(num_envs=batch_size, **options)
+    bound = [bind_controller(controller, env) for controller in controllers]
+    observation, _ = env.reset(seed=list[int | None](episode_seeds * len(controllers)))
     dt, steps = env.config.plant.dt_s, env.config.max_steps
     step_rad = _step_size_rad(env)
     worst = failure_step_cost(env.config)
-    alive = np.ones(n, dtype=bool)
-    failure = np.full(n, "", dtype=object)
-    failure_time = np.full(n, math.nan)
-    cost_sum = np.zeros(n)
-    previous = np.zeros(n)  # the previous (clipped) action, as the reward's rate term reads it
+    alive = np.ones(batch_size, dtype=bool)
+    failure = np.full(batch_size, "", dtype=object)
+    failure_time = np.full(batch_size, math.nan)
+    cost_sum = np.zeros(batch_size)
+    previous = np.zeros(batch_size)  # the previous (clipped) action, as the reward's rate term reads it
     weights = env.config.task.reward.cost_weights
-    sums = {key: np.zeros(n) for key in ("itae", "square", "rate_time", "duration")}
-    peaks = np.zeros((len(PEAKED), n))
-    last_outside = np.zeros(n)
+    sums = {key: np.zeros(batch_size) for key in ("itae", "square", "rate_time", "duration")}
+    peaks = np.zeros((len(PEAKED), batch_size))
+    last_outside = np.zeros(batch_size)
     trace: dict[str, list[np.ndarray]] = {
         key: [] for key in ("time_s", *TRACED, *(f"{k}:min" for k in TRACED), *(f"{k}:max" for k in TRACED))
     }
     window: list[np.ndarray] = []
-    state, episode_start = None, np.ones(n, dtype=bool)
+    states: list[Any] = [None] * len(bound)
+    episode_start = np.ones(n, dtype=bool)
+    samples = [0] * len(bound)  # each controller's trace length: alone, its loop ends when its episodes have
+    flying_blocks = set(range(len(bound)))
+    action = np.empty((batch_size, 1))
     for step in range(steps):
-        action, state = controller.predict(observation, state, episode_start, deterministic=True)
+        for k, (controller, block) in enumerate(zip(bound, blocks, strict=True)):
+            block_action, states[k] = controller.predict(observation[block], states[k], episode_start, deterministic=True)
+            action[block] = np.asarray(block_action, dtype=np.float64).reshape(n, 1)
         episode_start[:] = False
         observation, _, terminated, truncated, info = env.step(action)
         _accumulate(info, alive, sums, peaks, last_outside, dt, step_rad)
@@ -150,7 +181,7 @@ def run_episodes(
             _record_trace(trace, window, info, alive, (step + 1) * dt, step % TRACE_EVERY == TRACE_EVERY - 1)
         ended = terminated & alive
         flying = alive & ~terminated
-        clipped = np.clip(np.asarray(action, dtype=np.float64).reshape(n), -1.0, 1.0)
+        clipped = np.clip(action[:, 0], -1.0, 1.0)
         error = info["theta_cmd_rad"] - info["theta_rad"]
         cost = task.step_cost(error, clipped, previous, info["load_fraction"], info["engine_moment_n_m"], weights)
         cost_sum += np.where(flying, np.minimum(cost, worst), 0.0)  # the reward's c (r = exp(-c) underflows)
@@ -159,7 +190,11 @@ def run_episodes(
             failure[ended] = info["termination"][ended]
             failure_time[ended] = info["time_s"][ended]
         alive &= ~(terminated | truncated)
-        if not alive.any():
+        for k in list(flying_blocks):
+            if not alive[blocks[k]].any():
+                flying_blocks.discard(k)
+                samples[k] = len(trace["time_s"])
+        if not flying_blocks:
             break
     flown_steps = np.where(np.isnan(failure_time), steps, np.round(np.nan_to_num(failure_time) / dt) - 1)
     score = (cost_sum + worst * (steps - flown_steps)) / steps
@@ -179,21 +214,33 @@ def run_episodes(
     if env.config.task.command == "random_step":  # a random amplitude per episode: no one step to compare with
         metrics["overshoot_pct"][:] = math.nan
         metrics["settling_time_s"][:] = math.nan
-    traces: dict[str, Any] = {key: np.array(values) for key, values in trace.items()}  # (n_samples, n_episodes)
+    traces: dict[str, Any] = {  # (n_samples, rows); the clock (n_samples, 1)
+        key: np.array(values) if values else np.empty((0, 1 if key == "time_s" else batch_size)) for key, values in trace.items()
+    }
     limits = env.unwrapped.core.limits
-    traces["limits"] = {"eps_deg": math.degrees(limits.max_deflection_rad), "eps_dot_deg_s": math.degrees(limits.max_rate_rad_s)}
+    limit_values = {"eps_deg": math.degrees(limits.max_deflection_rad), "eps_dot_deg_s": math.degrees(limits.max_rate_rad_s)}
     success = failure == ""
-    return EpisodeBatch(
-        success,
-        failure.astype(str),
-        failure_time,
-        score,
-        metrics,
-        traces,
-        deterministic,
-        linear_verdict(controller, env) if linear else None,
-        horizon_s,
-    )
+    batches = []
+    for k, (controller, block) in enumerate(zip(bound, blocks, strict=True)):
+        kept = samples[k] if k not in flying_blocks else len(trace["time_s"])
+        own_trace: dict[str, Any] = {
+            key: values[:kept] if key == "time_s" else values[:kept, block] for key, values in traces.items()
+        }
+        own_trace["limits"] = dict(limit_values)
+        batches.append(
+            EpisodeBatch(
+                success[block],
+                failure[block].astype(str),
+                failure_time[block],
+                score[block],
+                {key: values[block] for key, values in metrics.items()},
+                own_trace,
+                deterministic,
+                linear_verdict(controller, env) if linear else None,
+                horizon_s,
+            )
+        )
+    return batches
 
 
 def _step_size_rad(env: Any) -> float:
@@ -650,27 +697,33 @@ def run_benchmark(
     start = time.perf_counter()
     scenarios = {name: options for split in splits.values() for name, options in split.items()}
     traced = set(figure_cases().values())  # the responses plot's cases: the only traces kept
-    cases = [(name, controller) for name in scenarios for controller in controllers]
+    groups = side_by_side_groups(controllers)
+    cases = [(name, group) for name in scenarios for group in groups]
     payloads = [
-        (controller, scenarios[name], n_episodes, scenario_seed(seed, name), horizon_s, name in traced)
-        for name, controller in cases
+        (group, scenarios[name], n_episodes, scenario_seed(seed, name), horizon_s, name in traced) for name, group in cases
     ]
-    done: dict[int, tuple[dict[str, Any], dict[str, list[float]] | None]] = {}
-    bar = tqdm(total=len(cases), desc="benchmark", unit="case", disable=not progress)
+    done: dict[int, list[tuple[dict[str, Any], dict[str, list[float]] | None]]] = {}
+    bar = tqdm(total=len(cases), desc="benchmark", unit="task", disable=not progress)
 
-    def finished(index: int, result: tuple[dict[str, Any], dict[str, list[float]] | None]) -> None:
+    def finished(index: int, result: list[tuple[dict[str, Any], dict[str, list[float]] | None]]) -> None:
         done[index] = result
-        bar.set_postfix_str(f"{cases[index][0]} | {cases[index][1].name}"[:60])
+        name, group = cases[index]
+        bar.set_postfix_str(f"{name} | {group[0].name}{' ...' if len(group) > 1 else ''}"[:60])
 
     try:
         run_tasks(benchmark_case, payloads, finished, workers=workers, ray_address=ray_address, progress=bar.update)
     finally:
         bar.close()
-    for index, (name, controller) in enumerate(cases):  # in case order, whatever order they finished in
-        summary, trace = done[index]  # bands over the case's episodes
-        results["scenarios"].setdefault(name, {})[controller.name] = summary
-        if trace is not None:
-            results["traces"].setdefault(name, {})[controller.name] = trace
+    for index, (name, group) in enumerate(cases):
+        for controller, (summary, trace) in zip(group, done[index], strict=True):  # bands over the case's episodes
+            results["scenarios"].setdefault(name, {})[controller.name] = summary
+            if trace is not None:
+                results["traces"].setdefault(name, {})[controller.name] = trace
+    order = [controller.name for controller in controllers]  # the table's order: the controllers', whatever the groups
+    for name in scenarios:
+        results["scenarios"][name] = {key: results["scenarios"][name][key] for key in order}
+        if name in results["traces"]:
+            results["traces"][name] = {key: results["traces"][name][key] for key in order if key in results["traces"][name]}
     for controller in controllers:
         results["controllers"][controller.name] = {
             "observes": observes(controller),
@@ -684,14 +737,24 @@ def run_benchmark(
     return results
 
 
+def side_by_side_groups(controllers: Sequence[Controller]) -> list[tuple[Controller, ...]]:
+    """The controllers that fly each case in one batch (``run_side_by_side``): the seeds of one
+    RL group (``rl_run_policy``'s ``group``) together, everything else together; in the order of
+    each group's first member."""
+    groups: dict[str, list[Controller]] = {}
+    for controller in controllers:
+        groups.setdefault(str(getattr(controller, "group", "")), []).append(controller)
+    return [tuple(members) for members in groups.values()]
+
+
 def benchmark_case(
-    payload: tuple[Controller, dict[str, Any], int, int, float, bool],
-) -> tuple[dict[str, Any], dict[str, list[float]] | None]:
-    """One controller on one scenario (a benchmark task): its summary, and its decimated trace
-    where the case is a figure case."""
-    controller, options, n_episodes, seed, horizon_s, keep_trace = payload
-    batch = run_episodes(controller, options, n_episodes, seed, horizon_s, keep_trace=keep_trace)
-    return summarise(batch), (_decimated(batch.trace) if keep_trace else None)
+    payload: tuple[Sequence[Controller], dict[str, Any], int, int, float, bool],
+) -> list[tuple[dict[str, Any], dict[str, list[float]] | None]]:
+    """Controllers side by side on one scenario (a benchmark task): per controller its summary,
+    and its decimated trace where the case is a figure case."""
+    controllers, options, n_episodes, seed, horizon_s, keep_trace = payload
+    batches = run_side_by_side(controllers, options, n_episodes, seed, horizon_s, keep_trace=keep_trace)
+    return [(summarise(batch), (_decimated(batch.trace) if keep_trace else None)) for batch in batches]
 
 
 _STEP_MAX_DEG = TRAINING_DISTRIBUTION["random_step_max_deg"]

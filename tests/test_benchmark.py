@@ -317,3 +317,40 @@ def test_the_stratified_bootstrap_draws_each_resample_as_a_loop_would():
         benchmark.iqm(np.concatenate([group[rng.integers(0, group.size, group.size)] for group in groups])) for _ in range(400)
     ]
     assert benchmark.stratified_iqm_ci(groups, seed=11, resamples=400) == tuple(np.percentile(estimates, [2.5, 97.5]))
+
+
+@pytest.mark.parametrize("scenario", [{"preset": "fig8"}, {"preset": "fig13_calm"}], ids=["turbulent", "deterministic"])
+def test_controllers_side_by_side_get_their_results_alone_bit_for_bit(scenario):
+    """The benchmark flies an RL group's seeds (and the classical laws) in one batch: each
+    controller's episodes, metrics, linear verdict and trace are exactly those it gets alone,
+    even beside one whose episodes all end within seconds (its trace stops there, as alone)."""
+    controllers = [PDController(), Hold(), PDController(kp=2.0)]
+    together = benchmark.run_side_by_side(controllers, scenario, 3, seed=4, horizon_s=8.0)
+    for controller, batch in zip(controllers, together, strict=True):
+        alone = run_episodes(controller, scenario, 3, seed=4, horizon_s=8.0)
+        assert batch.deterministic == alone.deterministic and batch.linear == alone.linear
+        for field in ("success", "failure", "failure_time_s", "score"):
+            np.testing.assert_array_equal(getattr(batch, field), getattr(alone, field), err_msg=field)
+        assert batch.metrics.keys() == alone.metrics.keys()
+        for key, values in alone.metrics.items():
+            np.testing.assert_array_equal(batch.metrics[key], values, err_msg=key)
+        assert batch.trace.keys() == alone.trace.keys()
+        for key, values in alone.trace.items():
+            if key == "limits":
+                assert batch.trace[key] == values
+            else:
+                np.testing.assert_array_equal(batch.trace[key], values, err_msg=key)
+    if scenario["preset"] == "fig8":  # turbulence: the held engine diverges, the PD flies on
+        assert not together[1].success.any() and together[1].trace["time_s"].shape[0] < together[0].trace["time_s"].shape[0]
+
+
+def test_rl_seeds_share_a_batch_and_the_classical_laws_another():
+    """The benchmark's tasks: per case one batch per RL group (its seeds) and one for the rest,
+    in the order of each group's first member."""
+
+    class Seed(Hold):
+        def __init__(self, name, group):
+            self.name, self.group = name, group
+
+    ppo0, sac0, ppo1, pd, hold = Seed("p0", "RL (PPO)"), Seed("s0", "RL (SAC)"), Seed("p1", "RL (PPO)"), PDController(), Hold()
+    assert benchmark.side_by_side_groups([pd, ppo0, sac0, ppo1, hold]) == [(pd, hold), (ppo0, ppo1), (sac0,)]
