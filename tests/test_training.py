@@ -13,7 +13,7 @@ pytest.importorskip("stable_baselines3")
 from baselines.runner import SHIPPED_POLICY
 from flexlaunch_env.tools.cli import main
 from training.policy import SB3Policy
-from training.train import load_config, train
+from training.train import load_config, train, validation_cases_digest, validation_episode_steps
 
 CONFIGS = Path(__file__).resolve().parent.parent / "training" / "configs"
 TINY = {"ppo": {"n_steps": 16, "batch_size": 64, "n_epochs": 1}, "sac": {"learning_starts": 50, "batch_size": 32}}
@@ -262,7 +262,8 @@ def test_config_reward_is_checked(tmp_path):
         load_config(bad, "ppo")
 
 
-VARIANTS_ON_TODAYS_SPLIT = ("ppo_caps",)  # tried on the +/-6 deg steps of scenarios.TRAINING_DISTRIBUTION
+# tried on the +/-6 deg steps of scenarios.TRAINING_DISTRIBUTION, with these env options besides
+VARIANTS_ON_TODAYS_SPLIT = {"ppo_caps": {}, "ppo_staircase": {"random_step_every_s": 10.0}}
 
 
 @pytest.mark.parametrize("path", sorted((CONFIGS / "variants").glob("*.yaml")), ids=lambda path: path.stem)
@@ -271,16 +272,19 @@ def test_tried_variants_still_load(path):
     README's commands that retrain it still run) and differs from its shipped config in the
     training reward, its scaling, the CAPS smoothness or one hyperparameter, and in the train
     split's steps of when it was tried (+/-4 deg before the split widened, so retraining it
-    reproduces what the README records; today's split for VARIANTS_ON_TODAYS_SPLIT), nothing
-    else; a ``steps_4deg`` variant differs in the steps alone."""
+    reproduces what the README records; today's split for VARIANTS_ON_TODAYS_SPLIT, with its
+    env options), nothing else; a ``steps_4deg`` variant differs in the steps alone."""
     algo = path.stem.split("_")[0]
     variant, shipped = load_config(path, algo), load_config(CONFIGS / f"{algo}.yaml", algo)
-    steps = {} if path.stem in VARIANTS_ON_TODAYS_SPLIT else {"random_step_max_deg": 4.0}
+    steps = VARIANTS_ON_TODAYS_SPLIT.get(path.stem, {"random_step_max_deg": 4.0})
     assert variant["env_kwargs"] == {**shipped["env_kwargs"], **steps}
+    assert validation_episode_steps(variant) == validation_episode_steps(shipped)  # its metadata can be written
+    assert (validation_cases_digest(variant) == validation_cases_digest(shipped)) == (not steps)
     differing = {key for key in shipped if variant[key] != shipped[key]} - {"env_kwargs"}
     changed = {key for key in shipped["hyperparams"] if variant["hyperparams"][key] != shipped["hyperparams"][key]}
     assert differing <= {"reward", "normalize_reward", "hyperparams", "smoothness"} and len(changed) <= 1
-    assert bool(differing) != path.stem.endswith("steps_4deg")  # the steps_4deg variants change nothing else
+    env_only = path.stem.endswith("steps_4deg") or bool(VARIANTS_ON_TODAYS_SPLIT.get(path.stem))
+    assert bool(differing) != env_only  # the steps_4deg variants and ppo_staircase change nothing else
 
 
 def test_linear_schedules_in_the_zoo_notation():

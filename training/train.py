@@ -229,7 +229,7 @@ def validation_episode_steps(config: dict[str, Any]) -> int:
     """The steps of one validation episode under a training config: its episode length over dt."""
     from flexlaunch_env.sim.core import make_config
 
-    return int(make_config(**config["env_kwargs"]).max_steps)
+    return int(make_config(**training_cases(config)[0]).max_steps)  # a train case: env_kwargs may need its random command
 
 
 def training_cases(config: dict[str, Any]) -> list[dict[str, Any]]:
