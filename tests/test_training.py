@@ -263,7 +263,11 @@ def test_config_reward_is_checked(tmp_path):
 
 
 # tried on the +/-6 deg steps of scenarios.TRAINING_DISTRIBUTION, with these env options besides
-VARIANTS_ON_TODAYS_SPLIT = {"ppo_caps": {}, "ppo_staircase": {"random_step_every_s": 10.0}}
+VARIANTS_ON_TODAYS_SPLIT = {
+    "ppo_caps": {},
+    "ppo_staircase": {"random_step_every_s": 10.0},
+    "sac_staircase": {"random_step_every_s": 10.0},
+}
 
 
 @pytest.mark.parametrize("path", sorted((CONFIGS / "variants").glob("*.yaml")), ids=lambda path: path.stem)
@@ -284,7 +288,7 @@ def test_tried_variants_still_load(path):
     changed = {key for key in shipped["hyperparams"] if variant["hyperparams"][key] != shipped["hyperparams"][key]}
     assert differing <= {"reward", "normalize_reward", "hyperparams", "smoothness"} and len(changed) <= 1
     env_only = path.stem.endswith("steps_4deg") or bool(VARIANTS_ON_TODAYS_SPLIT.get(path.stem))
-    assert bool(differing) != env_only  # the steps_4deg variants and ppo_staircase change nothing else
+    assert bool(differing) != env_only  # the steps_4deg and staircase variants change nothing else
 
 
 def test_linear_schedules_in_the_zoo_notation():

@@ -1,0 +1,28 @@
+# SAC on random staircases: the shipped SAC config with a new random level every 10 s
+# (random_step_every_s; each level within +/-6 deg of zero and of the last), as
+# variants/ppo_staircase.yaml does for PPO: six transients a 60 s episode instead of one.
+FlexLaunch-v2:
+  algo: sac
+  reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
+  normalize_reward: false  # true: SB3 VecNormalize on the reward only
+  smoothness: null  # CAPS smoothness is PPO only (training/caps.py): null for sac
+  n_timesteps: 1000000  # 24 envs, one gradient step per vector step: about 42k updates (1043-1299 s per seed here beside a PPO run, the last past 20 min; the +/-4 deg runs took 390-453 s on a faster machine)
+  envs_per_scenario: 1
+  frame_stack: 16
+  dispersion: 1.0
+  env_kwargs: {episode_length_s: 60.0, random_step_every_s: 10.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
+  policy: MlpPolicy
+  policy_kwargs:
+    net_arch: [128, 128]
+  hyperparams:
+    learning_rate: 3.0e-4
+    buffer_size: 1000000
+    batch_size: 256
+    learning_starts: 10000
+    train_freq: 1
+    gradient_steps: 1
+    gamma: 0.995  # a 2 s horizon at 100 Hz (0.99: 1 s, shorter than the rigid loop's time constant)
+    tau: 0.005
+  eval_freq_steps: 200000
+  eval_episodes_per_scenario: 1
+  checkpoint_freq_steps: 500000
