@@ -262,33 +262,34 @@ def test_config_reward_is_checked(tmp_path):
         load_config(bad, "ppo")
 
 
-# tried on the +/-6 deg steps of scenarios.TRAINING_DISTRIBUTION, with these env options besides
-VARIANTS_ON_TODAYS_SPLIT = {
-    "ppo_caps": {},
-    "ppo_staircase": {"random_step_every_s": 10.0},
-    "sac_staircase": {"random_step_every_s": 10.0},
-}
+ONE_STEP = {"episode_length_s": 60.0}  # 60 s episodes, one random step each: the env options of most variants
+# The variants tried on the +/-6 deg steps of scenarios.TRAINING_DISTRIBUTION, with their env options
+# besides ONE_STEP; every other variant was tried on the +/-4 deg steps before the split widened.
+VARIANTS_ON_TODAYS_SPLIT = {"ppo_caps": {}, "ppo_single_step": {}, "sac_staircase": {"random_step_every_s": 10.0}}
+ENV_ONLY = ("ppo_single_step", "sac_staircase")  # variants that change the env options alone
 
 
 @pytest.mark.parametrize("path", sorted((CONFIGS / "variants").glob("*.yaml")), ids=lambda path: path.stem)
 def test_tried_variants_still_load(path):
     """Each variant config recorded in training/configs/variants loads as it is (so the
     README's commands that retrain it still run) and differs from its shipped config in the
-    training reward, its scaling, the CAPS smoothness or one hyperparameter, and in the train
-    split's steps of when it was tried (+/-4 deg before the split widened, so retraining it
-    reproduces what the README records; today's split for VARIANTS_ON_TODAYS_SPLIT, with its
-    env options), nothing else; a ``steps_4deg`` variant differs in the steps alone."""
+    training reward, its scaling, the CAPS smoothness or one hyperparameter, and in the env
+    options of when it was tried (one step per episode of up to +/-4 deg before the split
+    widened, so retraining it reproduces what the README records; today's steps with the
+    options of VARIANTS_ON_TODAYS_SPLIT), nothing else; a ``steps_4deg`` variant, and those of
+    ENV_ONLY, differ in the env options alone."""
     algo = path.stem.split("_")[0]
     variant, shipped = load_config(path, algo), load_config(CONFIGS / f"{algo}.yaml", algo)
-    steps = VARIANTS_ON_TODAYS_SPLIT.get(path.stem, {"random_step_max_deg": 4.0})
-    assert variant["env_kwargs"] == {**shipped["env_kwargs"], **steps}
+    options = VARIANTS_ON_TODAYS_SPLIT.get(path.stem, {"random_step_max_deg": 4.0})
+    assert variant["env_kwargs"] == {**ONE_STEP, **options}
     assert validation_episode_steps(variant) == validation_episode_steps(shipped)  # its metadata can be written
-    assert (validation_cases_digest(variant) == validation_cases_digest(shipped)) == (not steps)
+    same_env = variant["env_kwargs"] == shipped["env_kwargs"]
+    assert (validation_cases_digest(variant) == validation_cases_digest(shipped)) == same_env
     differing = {key for key in shipped if variant[key] != shipped[key]} - {"env_kwargs"}
     changed = {key for key in shipped["hyperparams"] if variant["hyperparams"][key] != shipped["hyperparams"][key]}
     assert differing <= {"reward", "normalize_reward", "hyperparams", "smoothness"} and len(changed) <= 1
-    env_only = path.stem.endswith("steps_4deg") or bool(VARIANTS_ON_TODAYS_SPLIT.get(path.stem))
-    assert bool(differing) != env_only  # the steps_4deg and staircase variants change nothing else
+    env_only = path.stem.endswith("steps_4deg") or path.stem in ENV_ONLY
+    assert bool(differing) != env_only and (differing or not same_env)  # each variant changes something
 
 
 def test_linear_schedules_in_the_zoo_notation():
@@ -371,12 +372,16 @@ def test_revalidation_replays_a_runs_own_validation(tmp_path):
 
 
 def test_select_command_refuses_episodes_without_revalidate(capsys):
-    """``--episodes`` only means something with ``--revalidate``: alone it is an error, not ignored."""
+    """``--episodes`` and ``--config`` only mean something with ``--revalidate``: alone each is an
+    error, not ignored."""
     from training.select import main as select_main
 
     with pytest.raises(SystemExit) as raised:
         select_main(["--episodes", "3", "training/runs/ppo_seed0"])
     assert raised.value.code == 2 and "--episodes goes with --revalidate" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as raised:
+        select_main(["--config", "training/configs/ppo.yaml", "training/runs/ppo_seed0"])
+    assert raised.value.code == 2 and "--config goes with --revalidate" in capsys.readouterr().err
     with pytest.raises(SystemExit) as raised:
         select_main(["--revalidate", "--episodes", "0", "training/runs/ppo_seed0"])
     assert raised.value.code == 2 and "must be a positive integer, got 0" in capsys.readouterr().err
@@ -389,7 +394,7 @@ def test_committed_runs_record_the_digest_of_todays_config():
     ``--revalidate`` compares)."""
     from training.train import validation_cases_digest
 
-    for algo, seeds in (("ppo", 7), ("sac", 3)):
+    for algo, seeds in (("ppo", 5), ("sac", 3)):
         digest = validation_cases_digest(load_config(CONFIGS / f"{algo}.yaml", algo))
         runs = sorted((CONFIGS.parent / "runs").glob(f"{algo}_seed*"))
         assert len(runs) == seeds

@@ -125,8 +125,9 @@ def revalidated_scores(run_dir: Path, config_path: Path | None = None, episodes_
 
 def main(arguments: list[str] | None = None) -> int:
     """``python -m training.select RUN...``: the runs table and the run that ships;
-    ``--revalidate [--episodes N] RUN...``: each run's best model on today's validation episodes
-    (N per case, default the config's), with the failures among them."""
+    ``--revalidate [--episodes N] [--config YAML] RUN...``: each run's best model on today's
+    validation episodes (N per case, default the config's; those of YAML, default each run's
+    shipped ALGO.yaml), with the failures among them."""
     import argparse
 
     from flexlaunch_env.tools.cli import _positive_int  # the flexlaunch commands' own check
@@ -135,16 +136,22 @@ def main(arguments: list[str] | None = None) -> int:
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--revalidate", action="store_true")
     parser.add_argument("--episodes", type=_positive_int, help="with --revalidate: validation episodes per train case")
+    parser.add_argument(
+        "--config",
+        type=Path,
+        help="with --revalidate: the config whose validation episodes to fly (default: the shipped ALGO.yaml)",
+    )
     options = parser.parse_args(arguments)
-    if options.episodes is not None and not options.revalidate:
-        parser.error("--episodes goes with --revalidate")
+    for name in ("episodes", "config"):
+        if getattr(options, name) is not None and not options.revalidate:
+            parser.error(f"--{name} goes with --revalidate")
     if not options.revalidate:
         print(runs_table(options.runs))
         print(f"\nships: {choose(options.runs)}")
         return 0
     print("| run | seed | episodes | mean validation score (today's split) | median | failed |\n|---|---:|---:|---:|---:|---:|")
     for run in options.runs:
-        scores, failed = revalidated_scores(run, episodes_per_case=options.episodes)
+        scores, failed = revalidated_scores(run, options.config, episodes_per_case=options.episodes)
         print(
             f"| {run} | {training_seed(run)} | {scores.size} | {scores.mean():.4g} | {np.median(scores):.4g} | {failed.sum()} |",
             flush=True,

@@ -1,6 +1,11 @@
 # PPO for FlexLaunch-v2 (rl-baselines3-zoo style: one block per env id).
 # Trained on the randomised mixture of flexlaunch_env/sim/scenarios.py (training_mixture: the 24
-# benchmark cases x envs_per_scenario, random steps of up to +/-6 deg: TRAINING_DISTRIBUTION).
+# benchmark cases x envs_per_scenario, random steps of up to +/-6 deg: TRAINING_DISTRIBUTION),
+# commanded as random staircases: a new random level every 10 s (random_step_every_s; each
+# level within +/-6 deg of zero and of the last), so a 60 s episode holds six transients, not
+# one. The one-step config it replaced (variants/ppo_single_step.yaml) lost every +5 deg test
+# step on 2 of 7 seeds; on the same validation episodes this one scores better on 5 of 5 seeds
+# (training/runs/README.md). Validation (EvalCallback) flies the staircases too.
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
@@ -10,7 +15,7 @@ FlexLaunch-v2:
   envs_per_scenario: 2
   frame_stack: 16
   dispersion: 1.0
-  env_kwargs: {episode_length_s: 60.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
+  env_kwargs: {episode_length_s: 60.0, random_step_every_s: 10.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
   policy: MlpPolicy
   policy_kwargs:
     net_arch: {pi: [64, 64], vf: [64, 64]}

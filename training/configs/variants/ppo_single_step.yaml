@@ -1,12 +1,7 @@
-# PPO on random staircases: the shipped PPO config with a new random level every 10 s
-# (random_step_every_s; each level within +/-6 deg of zero and of the last), so a 60 s
-# episode holds six transients instead of one. Against the seeds that lose every +5 deg step
-# 1.5-3 s after it (PPO seeds 1 and 6, issue #14): the single-step split gives a run about 170
-# transients of more than 4 deg in 6M steps. Validation (EvalCallback) flies the staircases
-# too; the variants compare on the shipped config's validation episodes
-# (python -m training.select --revalidate).
-# Trained on the randomised mixture of flexlaunch_env/sim/scenarios.py (training_mixture: the 24
-# benchmark cases x envs_per_scenario, random steps of up to +/-6 deg: TRAINING_DISTRIBUTION).
+# The shipped PPO config until the random staircases (issue #14): one random step per 60 s
+# episode (the train split's TRAINING_DISTRIBUTION as it is). Its seven runs (seeds 0-6) shipped
+# seed 5 and are in the git history (commit 5f538de, training/runs/ppo_seed*); their validation
+# and test-split results are in training/runs/README.md.
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
@@ -16,7 +11,7 @@ FlexLaunch-v2:
   envs_per_scenario: 2
   frame_stack: 16
   dispersion: 1.0
-  env_kwargs: {episode_length_s: 60.0, random_step_every_s: 10.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
+  env_kwargs: {episode_length_s: 60.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
   policy: MlpPolicy
   policy_kwargs:
     net_arch: {pi: [64, 64], vf: [64, 64]}
