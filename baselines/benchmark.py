@@ -771,7 +771,7 @@ a pool of 16 dispersed models (dispersion {_DISPERSION:g}: qbar +/-20 %, thrust 
 Young's moduli +/-20 %, servo frequency +/-10 %, structural damping x2^+/-1; pool seed 0).
 A training config may command the same draws as a staircase (``random_step_every_s``: a
 new level every 10 s, each within +/-{_STEP_MAX_DEG:g} deg of zero and of the last, as the shipped PPO
-config does); the test split's doublet (3 s levels) and ramp (0.05 s stairs) stay outside it.
+and SAC configs do); the test split's doublet (3 s levels) and ramp (0.05 s stairs) stay outside it.
 Training's periodic evaluation, on which a policy is chosen, flies these cases on seeds of its
 own: the validation part of train. Here the train split measures in-distribution performance.
 The steps reach +/-{_STEP_MAX_DEG:g} deg so that the test split's 4 and 5 deg steps lie inside the draws

@@ -1,14 +1,19 @@
 # SAC for FlexLaunch-v2 (rl-baselines3-zoo style). Off-policy: fewer envs, more gradient steps.
+# Trained on the train split's cases commanded as random staircases, as PPO (ppo.yaml): a new
+# random level every 10 s (random_step_every_s). The one-step config it replaced is
+# variants/sac_single_step.yaml; on the same one-step validation episodes this one scores a
+# lower mean over three seeds (176 against 194; better on seed 2, worse on seeds 0 and 1:
+# training/runs/README.md).
 FlexLaunch-v2:
   algo: sac
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
   normalize_reward: false  # true: SB3 VecNormalize on the reward only
   smoothness: null  # CAPS smoothness is PPO only (training/caps.py): null for sac
-  n_timesteps: 1000000  # 24 envs, one gradient step per vector step: about 42k updates (1043-1299 s per seed here beside a PPO run, the last past 20 min; the +/-4 deg runs took 390-453 s on a faster machine)
+  n_timesteps: 1000000  # 24 envs, one gradient step per vector step: about 42k updates (820-1002 s per seed here beside another run)
   envs_per_scenario: 1
   frame_stack: 16
   dispersion: 1.0
-  env_kwargs: {episode_length_s: 60.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
+  env_kwargs: {episode_length_s: 60.0, random_step_every_s: 10.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
   policy: MlpPolicy
   policy_kwargs:
     net_arch: [128, 128]

@@ -1,6 +1,6 @@
-# SAC on random staircases: the shipped SAC config with a new random level every 10 s
-# (random_step_every_s; each level within +/-6 deg of zero and of the last), as
-# variants/ppo_staircase.yaml does for PPO: six transients a 60 s episode instead of one.
+# The shipped SAC config until the random staircases (issue #14): one random step per 60 s
+# episode. Its three runs (seeds 0-2, seed 0 shipped) are in the git history (commit 5f538de,
+# training/runs/sac_seed*); their results are in training/runs/README.md.
 FlexLaunch-v2:
   algo: sac
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
@@ -10,7 +10,7 @@ FlexLaunch-v2:
   envs_per_scenario: 1
   frame_stack: 16
   dispersion: 1.0
-  env_kwargs: {episode_length_s: 60.0, random_step_every_s: 10.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
+  env_kwargs: {episode_length_s: 60.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
   policy: MlpPolicy
   policy_kwargs:
     net_arch: [128, 128]
