@@ -265,7 +265,7 @@ def test_config_reward_is_checked(tmp_path):
 ONE_STEP = {"episode_length_s": 60.0}  # 60 s episodes, one random step each: the env options of most variants
 # The variants tried on the +/-6 deg steps of scenarios.TRAINING_DISTRIBUTION, with their env options
 # besides ONE_STEP; every other variant was tried on the +/-4 deg steps before the split widened.
-VARIANTS_ON_TODAYS_SPLIT = {"ppo_caps": {}, "ppo_single_step": {}, "sac_single_step": {}}
+VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {"ppo_caps": {}, "ppo_single_step": {}, "sac_single_step": {}}
 ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the env options alone
 
 

@@ -1,7 +1,7 @@
 # The shipped PPO config until the random staircases (issue #14): one random step per 60 s
 # episode (the train split's TRAINING_DISTRIBUTION as it is). Its seven runs (seeds 0-6) shipped
-# seed 5 and are in the git history (commit 5f538de, training/runs/ppo_seed*); their validation
-# and test-split results are in training/runs/README.md.
+# seed 5 and are in the git history (commit 5f538de, training/runs/ppo_seed* and their runs
+# table); training/runs/README.md quotes their test-split results and revalidates seeds 0-4.
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
