@@ -169,11 +169,11 @@ def run_side_by_side(
     episode_start = np.ones(n, dtype=bool)
     samples = [0] * len(bound)  # each controller's trace length: alone, its loop ends when its episodes have
     flying_blocks = set(range(len(bound)))
-    action = np.empty((batch_size, 1))
+    action = np.zeros((batch_size, 1))
     for step in range(steps):
-        for k, (controller, block) in enumerate(zip(bound, blocks, strict=True)):
-            block_action, states[k] = controller.predict(observation[block], states[k], episode_start, deterministic=True)
-            action[block] = np.asarray(block_action, dtype=np.float64).reshape(n, 1)
+        for k in sorted(flying_blocks):  # a block whose episodes have all ended rests (alone, its loop would have ended)
+            block_action, states[k] = bound[k].predict(observation[blocks[k]], states[k], episode_start, deterministic=True)
+            action[blocks[k]] = np.asarray(block_action, dtype=np.float64).reshape(n, 1)
         episode_start[:] = False
         observation, _, terminated, truncated, info = env.step(action)
         _accumulate(info, alive, sums, peaks, last_outside, dt, step_rad)
@@ -190,10 +190,11 @@ def run_side_by_side(
             failure[ended] = info["termination"][ended]
             failure_time[ended] = info["time_s"][ended]
         alive &= ~(terminated | truncated)
-        for k in list(flying_blocks):
+        for k in sorted(flying_blocks):
             if not alive[blocks[k]].any():
                 flying_blocks.discard(k)
                 samples[k] = len(trace["time_s"])
+                action[blocks[k]] = 0.0
         if not flying_blocks:
             break
     flown_steps = np.where(np.isnan(failure_time), steps, np.round(np.nan_to_num(failure_time) / dt) - 1)
@@ -678,8 +679,9 @@ def run_benchmark(
     ray_address: str | None = None,
 ) -> dict[str, Any]:
     """Every controller on every scenario of each split; returns per-scenario summaries, per
-    controller and split aggregates, and traces for the plots. Each (scenario, controller) is
-    one task (``campaign.run_tasks``): in this process with ``workers=1`` and no address, else
+    controller and split aggregates, and traces for the plots. Each scenario and group of
+    controllers (``side_by_side_groups``, flown by ``run_side_by_side``) is one task
+    (``campaign.run_tasks``): in this process with ``workers=1`` and no address, else
     on Ray; the results are the same either way (a task depends on its payload alone)."""
     from tqdm import tqdm
 
@@ -770,7 +772,7 @@ severe (6 m/s) turbulence}}, each with random steps (uniform +/-{_STEP_MAX_DEG:g
 a pool of 16 dispersed models (dispersion {_DISPERSION:g}: qbar +/-20 %, thrust +/-10 %, C_Na +/-10 %, C_ma +/-20 %,
 Young's moduli +/-20 %, servo frequency +/-10 %, structural damping x2^+/-1; pool seed 0).
 A training config may command the same draws as a staircase (``random_step_every_s``: a
-new level every 10 s, each within +/-{_STEP_MAX_DEG:g} deg of zero and of the last, as the shipped PPO
+new level every few seconds, each within +/-{_STEP_MAX_DEG:g} deg of zero and of the last, as the shipped PPO
 and SAC configs do); the test split's doublet (3 s levels) and ramp (0.05 s stairs) stay outside it.
 Training's periodic evaluation, on which a policy is chosen, flies these cases on seeds of its
 own: the validation part of train. Here the train split measures in-distribution performance.

@@ -324,7 +324,10 @@ def test_controllers_side_by_side_get_their_results_alone_bit_for_bit(scenario):
     """The benchmark flies an RL group's seeds (and the classical laws) in one batch: each
     controller's episodes, metrics, linear verdict and trace are exactly those it gets alone,
     even beside one whose episodes all end within seconds (its trace stops there, as alone)."""
-    controllers = [PDController(), Hold(), PDController(kp=2.0)]
+    from baselines.filtered_pd import FilteredPDController
+    from baselines.lqg import LQGController
+
+    controllers = [PDController(), Hold(), FilteredPDController(), LQGController(), PDController(kp=2.0)]  # with state: fPD, LQG
     together = benchmark.run_side_by_side(controllers, scenario, 3, seed=4, horizon_s=8.0)
     for controller, batch in zip(controllers, together, strict=True):
         alone = run_episodes(controller, scenario, 3, seed=4, horizon_s=8.0)

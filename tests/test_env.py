@@ -121,8 +121,9 @@ def test_100k_random_steps_stay_finite():
 
 def test_a_random_staircase_changes_level_every_period_within_the_step_range():
     """random_step_every_s = 10 over 60 s (the PD flies 3 deg levels): the command the env
-    reports changes first at the step's onset (< 2 s), then every 10 s, and each level and each
-    change stay within random_step_max_deg."""
+    reports changes first at the step's onset (< 2 s), then every 10 s plus one control step (the
+    level is drawn on the first step after it is due and starts on the next), and each level and
+    each change stay within random_step_max_deg."""
     max_deg, every_s = 3.0, 10.0
     env = gym.make(
         "FlexLaunch-v2", command="random_step", random_step_max_deg=max_deg, random_step_every_s=every_s, episode_length_s=60.0
@@ -138,7 +139,7 @@ def test_a_random_staircase_changes_level_every_period_within_the_step_range():
     changes = np.flatnonzero(np.diff(commands_deg)) + 1
     change_times_s = np.asarray(times_s)[changes]
     assert len(changes) == 6 and change_times_s[0] < 2.0
-    np.testing.assert_allclose(np.diff(change_times_s), every_s, atol=0.011)  # a level starts on the step after its due time
+    np.testing.assert_allclose(np.diff(change_times_s), every_s + 0.01, atol=1e-9)  # a level starts a step after it is due
     levels = np.asarray(commands_deg)[changes]
     assert np.all(np.abs(levels) <= max_deg) and np.all(np.abs(np.diff(levels)) <= max_deg)
 

@@ -282,7 +282,7 @@ def test_tried_variants_still_load(path):
     variant, shipped = load_config(path, algo), load_config(CONFIGS / f"{algo}.yaml", algo)
     options = VARIANTS_ON_TODAYS_SPLIT.get(path.stem, {"random_step_max_deg": 4.0})
     assert variant["env_kwargs"] == {**ONE_STEP, **options}
-    assert validation_episode_steps(variant) == validation_episode_steps(shipped)  # its metadata can be written
+    assert validation_episode_steps(variant) == validation_episode_steps(shipped)  # no error: its metadata can be written
     same_env = variant["env_kwargs"] == shipped["env_kwargs"]
     assert (validation_cases_digest(variant) == validation_cases_digest(shipped)) == same_env
     differing = {key for key in shipped if variant[key] != shipped[key]} - {"env_kwargs"}
@@ -400,3 +400,14 @@ def test_committed_runs_record_the_digest_of_todays_config():
         assert len(runs) == seeds
         for run in [*runs, CONFIGS.parent / "policies" / algo]:
             assert json.loads((run / "metadata.json").read_text())["validation_cases"] == digest, run
+
+
+def test_an_option_added_at_its_default_leaves_older_runs_digests_alone():
+    """``random_step_every_s`` joined the task after the one-step runs recorded their digest
+    (3038754bb2f51830, commit 5f538de): at its default (0) it stays out of the digest, so those
+    runs, restored from git, still rank against a retrain of their config; set, it counts."""
+    for algo in ("ppo", "sac"):
+        one_step = load_config(CONFIGS / "variants" / f"{algo}_single_step.yaml", algo)
+        assert validation_cases_digest(one_step) == "3038754bb2f51830"
+        staircase = load_config(CONFIGS / f"{algo}.yaml", algo)
+        assert validation_cases_digest(staircase) != validation_cases_digest(one_step)

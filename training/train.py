@@ -240,6 +240,11 @@ def training_cases(config: dict[str, Any]) -> list[dict[str, Any]]:
     return training_mixture(config["dispersion"], **config["env_kwargs"])
 
 
+# Task options added after runs recorded their digest: at the default they fly the episodes of before,
+# so there they stay out of the digest, and the older runs still rank against new ones (select.choose).
+DIGESTED_OFF_DEFAULT = ("random_step_every_s",)
+
+
 def validation_cases_digest(config: dict[str, Any]) -> str:
     """A fingerprint of what a run under ``config`` validates on: each train case's resolved
     plant and task (``make_config``: every option with its default filled in, so 60 and 60.0 or
@@ -251,6 +256,7 @@ def validation_cases_digest(config: dict[str, Any]) -> str:
     import dataclasses
     import hashlib
 
+    from flexlaunch_env.sim.config import TaskConfig
     from flexlaunch_env.sim.core import make_config
 
     def as_floats(value: Any) -> Any:  # 60 and 60.0 alike (a config may hold either); bools stay
@@ -262,8 +268,13 @@ def validation_cases_digest(config: dict[str, Any]) -> str:
             value = value.item()
         return float(value) if isinstance(value, int) and not isinstance(value, bool) else value
 
+    def task_fields(task: Any) -> dict[str, Any]:  # options added since runs were digested count off their default
+        fields = dataclasses.asdict(task)
+        defaults = TaskConfig()
+        return {key: value for key, value in fields.items() if key not in DIGESTED_OFF_DEFAULT or value != getattr(defaults, key)}
+
     resolved = [
-        as_floats({"plant": dataclasses.asdict(env.plant), "task": dataclasses.asdict(env.task)})
+        as_floats({"plant": dataclasses.asdict(env.plant), "task": task_fields(env.task)})
         for env in (make_config(**case) for case in training_cases(config))
     ]
     text = json.dumps({"cases": resolved, "episodes_per_case": config["eval_episodes_per_scenario"]}, sort_keys=True)

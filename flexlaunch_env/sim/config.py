@@ -207,7 +207,9 @@ class TaskConfig:
     command_schedule: tuple[tuple[float, float], ...] = ()
     random_step_max_deg: float = 4.0  # the env's own; the train split sets 6 (scenarios.TRAINING_DISTRIBUTION)
     random_onset_max_s: float = 2.0
-    random_step_every_s: float = 0.0  # 0: one random step per episode; > 0: a new level this often (task.next_random_level)
+    # 0: one random step per episode; > 0: a staircase, a new level (task.next_random_level) from the first
+    # control step after each level has been held this long, so a level lasts this plus one control step
+    random_step_every_s: float = 0.0
     episode_length_s: float = 10.0
     divergence_deg: float = 30.0
     observation: str = "sensed"
@@ -282,6 +284,11 @@ class EnvConfig:
         if self.max_steps < 1:
             raise ValueError(
                 f"episode_length_s = {self.task.episode_length_s} is shorter than one control step ({self.plant.dt_s} s)"
+            )
+        every_s = self.task.random_step_every_s
+        if 0 < every_s < self.plant.dt_s:
+            raise ValueError(
+                f"random_step_every_s = {every_s:g} s must be 0 (one step) or at least one control step ({self.plant.dt_s:g} s)"
             )
 
     @property

@@ -393,17 +393,18 @@ class LauncherCore:
         else:
             result = self.step_compiled(action, resetting)
         if self.config.task.random_step_every_s > 0:
-            self._next_levels(result)
+            self._next_levels(result, resetting)
         return result
 
-    def _next_levels(self, result: StepResult) -> None:
+    def _next_levels(self, result: StepResult, resetting: np.ndarray) -> None:
         """A random staircase (``random_step_every_s``): each flying env whose level has been held
         that long draws its next one (``task.next_random_level``) from its stream, from the next
-        step on (the command is a step of the new level with its onset there)."""
+        step on (the command is a step of the new level with its onset there), so a level lasts
+        ``random_step_every_s`` plus one control step (the shipped staircase runs trained so)."""
         task_config = self.config.task
         time_s = self.time_s()
         due = (time_s + task.STEP_CLOCK_SLACK_S >= self.onset_s + task_config.random_step_every_s) & ~(
-            result.terminated | result.truncated
+            result.terminated | result.truncated | resetting
         )
         rows = np.flatnonzero(due)
         if not rows.size:
