@@ -419,7 +419,7 @@ def stratified_iqm_ci(groups: list[np.ndarray], seed: int = 0, resamples: int = 
     bounds = np.cumsum([0, *sizes])
     samples = np.empty((resamples, bounds[-1]))
     for r in range(resamples):  # the draws in the order of one resample after the other
-        for group, size, start in zip(groups, sizes, bounds, strict=False):
+        for group, size, start in zip(groups, sizes, bounds[:-1], strict=True):
             samples[r, start : start + size] = group[rng.integers(0, size, size)]
     estimates = scipy.stats.trim_mean(samples, 0.25, axis=1)  # iqm of each resample, in one call
     low, high = np.percentile(estimates, [2.5, 97.5])
