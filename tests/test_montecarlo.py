@@ -33,7 +33,8 @@ def test_a_flight_does_not_depend_on_the_chunking(tmp_path, controller):
     """Protects the campaign's core promise: flight i's model and seed depend on (seed, i) alone
     and a vector-env batch flies each env independently, so one chunk, chunks of 5 and chunks of
     1 give the same flights bit for bit (PD is elementwise; the LQG multiplies matrices; the
-    trained policies run in float64 numpy, since torch's float32 products change with the batch)."""
+    trained policies run in row-exact float32 layers, training.policy._dense_rows, since torch's
+    float32 products change with the batch)."""
     results = [
         run_campaign(Campaign(controller, chunk_flights=size, **SMALL), tmp_path / str(size), workers=1, progress=False)
         for size in (12, 5, 1)
@@ -254,7 +255,7 @@ def test_the_command_writes_the_report_and_replays_a_flight(tmp_path, capsys):
 
 @pytest.mark.parametrize("key", ["rl", "rl_sac"])
 def test_a_batch_invariant_policy_acts_as_the_trained_one(key):
-    """Protects SB3Policy.batch_invariant: its float64 actions equal SB3's predict to float32
+    """Protects SB3Policy.batch_invariant: its row-exact float32 actions equal SB3's predict to float32
     round-off, and a row's action does not depend on the other rows of the batch."""
     from baselines.runner import SHIPPED_POLICIES
     from training.policy import SB3Policy
@@ -270,4 +271,4 @@ def test_a_batch_invariant_policy_acts_as_the_trained_one(key):
     for row in range(7):
         alone, _ = exact.predict(observations[row : row + 1])
         assert alone[0, 0] == actions[row, 0]
-    assert state.shape == (7, 64)
+    assert state.shape == (7, 4 * policy.frame_stack)

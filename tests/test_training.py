@@ -44,6 +44,45 @@ def test_training_smoke_runs_end_to_end(tmp_path, algo):
     assert action.shape == (2, 1) and state.shape == (2, 64)
 
 
+def test_the_policy_wrapper_stacks_frames_as_vecframestack():
+    """Protects SB3Policy.predict's frame stack: the history it feeds the network equals SB3's
+    VecFrameStack's (StackedObservations), new episodes (zeros before their first frame) included."""
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env.stacked_observations import StackedObservations
+
+    n_envs, n_stack, width = 3, 5, 4
+    stacker = StackedObservations(n_envs, n_stack, gym.spaces.Box(-np.inf, np.inf, (width,), np.float32))
+    policy = SB3Policy(None, n_stack, np.ones(width), "stack only")
+    policy._layers = [(np.zeros((n_stack * width, 1), np.float32), np.zeros(1, np.float32), "clip")]
+    rng = np.random.default_rng(0)
+    observation = rng.normal(size=(n_envs, width)).astype(np.float32)
+    expected = stacker.reset(observation)
+    _, state = policy.predict(observation)
+    np.testing.assert_array_equal(state, expected)
+    for _ in range(12):
+        observation = rng.normal(size=(n_envs, width)).astype(np.float32)
+        starts = rng.random(n_envs) < 0.3
+        infos = [{"terminal_observation": observation[i]} if starts[i] else {} for i in range(n_envs)]
+        expected, _ = stacker.update(observation, starts, infos)
+        _, state = policy.predict(observation, state, starts)
+        np.testing.assert_array_equal(state, expected)
+
+
+def test_dense_rows_is_the_product_and_does_not_depend_on_the_batch():
+    """Protects training.policy._dense_rows (the benchmark's policy layers): rows @ W + b to
+    float32 round-off, and each row bit for bit the same alone and in batches of any size."""
+    from training.policy import _dense_rows
+
+    rng = np.random.default_rng(1)
+    rows = rng.normal(size=(33, 192)).astype(np.float32)
+    weights = rng.normal(size=(192, 64)).astype(np.float32)
+    bias = rng.normal(size=64).astype(np.float32)
+    out = _dense_rows(rows, weights, bias)
+    np.testing.assert_allclose(out, rows.astype(np.float64) @ weights + bias, rtol=1e-4, atol=1e-4)
+    for start, stop in ((0, 1), (5, 6), (3, 20), (32, 33)):
+        np.testing.assert_array_equal(_dense_rows(rows[start:stop], weights, bias), out[start:stop])
+
+
 def test_same_seed_same_training(tmp_path):
     """Two PPO runs with one seed give identical parameters (SB3's determinism on CPU)."""
     import torch

@@ -11,6 +11,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+import numba
 import numpy as np
 
 
@@ -58,11 +59,10 @@ class SB3Policy:
             state = np.zeros((batch.shape[0], width * self.frame_stack), dtype=np.float32)
             starts = np.ones(batch.shape[0], dtype=bool)
         else:
-            state = state.copy()
             starts = np.zeros(batch.shape[0], dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool)
-        state[starts] = 0.0
-        state = np.roll(state, -width, axis=1)
-        state[:, -width:] = batch
+        state = np.concatenate([state[:, width:], batch], axis=1)  # the oldest frame out, the newest in (a new array)
+        if starts.any():
+            state[starts, :-width] = 0.0  # a new episode's history is zeros, as VecFrameStack's
         if self._layers is not None and deterministic:
             action = self._numpy_action(state)
         else:
@@ -73,10 +73,10 @@ class SB3Policy:
     _layers: list[tuple[np.ndarray, np.ndarray, str]] | None = None
 
     def batch_invariant(self) -> SB3Policy:
-        """The same policy whose deterministic action is computed in float64 numpy, row by row
-        the same whatever the batch (torch's float32 products differ with the batch size in the
-        last bits: a Monte Carlo flight must not depend on its chunk). Actions agree with
-        ``model.predict``'s to float32 round-off. MLP policies of PPO (tanh or ReLU, clipped to
+        """The same policy whose deterministic action is computed in float32 by ``_dense_rows``
+        and numpy, row by row the same whatever the batch (torch's float32 products differ with
+        the batch size in the last bits: a Monte Carlo flight must not depend on its chunk).
+        Actions agree with ``model.predict``'s to float32 round-off. MLP policies of PPO (tanh or ReLU, clipped to
         [-1, 1]) and SAC (tanh-squashed mean) only."""
         import torch
 
@@ -104,13 +104,11 @@ class SB3Policy:
 
     def _numpy_action(self, stacked: np.ndarray) -> np.ndarray:
         assert self._layers is not None
-        from baselines.lqg import rows_times
-
-        values = np.asarray(stacked, dtype=np.float64)
+        values = np.ascontiguousarray(stacked, dtype=np.float32)
         for weights, bias, activation in self._layers:
-            values = rows_times(values, weights) + bias  # row by row the same whatever the batch (not BLAS)
+            values = _dense_rows(values, weights, bias)  # row by row the same whatever the batch (not BLAS)
             if activation == "tanh":
-                values = np.tanh(values)
+                values = np.tanh(values)  # elementwise: numpy's float32 tanh is vectorised (4x its float64 one here)
             elif activation == "relu":
                 values = np.maximum(values, 0.0)
             elif activation == "clip":
@@ -118,9 +116,31 @@ class SB3Policy:
         return values
 
 
+@numba.njit(cache=True)
+def _dense_rows(rows: np.ndarray, weights: np.ndarray, bias: np.ndarray) -> np.ndarray:
+    """rows @ weights + bias in float32, each output summed over the inputs in index order, row
+    by row, so a row's result does not depend on the batch (BLAS's blocking changes its last bits
+    with the batch size; numpy's float64 einsum, with float64 tanh, was 3x slower for the benchmark's policies).
+    The loop over outputs is innermost: it vectorises without reordering any sum."""
+    n_rows, n_inputs = rows.shape
+    n_outputs = weights.shape[1]
+    out = np.empty((n_rows, n_outputs), dtype=np.float32)
+    sums = np.empty(n_outputs, dtype=np.float32)
+    for row in range(n_rows):
+        sums[:] = 0.0
+        for column in range(n_inputs):
+            value = rows[row, column]
+            weight_row = weights[column]
+            for output in range(n_outputs):
+                sums[output] += value * weight_row[output]
+        for output in range(n_outputs):
+            out[row, output] = sums[output] + bias[output]
+    return out
+
+
 def _weights(module: Any) -> np.ndarray:
-    return module.weight.detach().cpu().numpy().astype(np.float64).T.copy()
+    return module.weight.detach().cpu().numpy().astype(np.float32).T.copy()
 
 
 def _bias(module: Any) -> np.ndarray:
-    return module.bias.detach().cpu().numpy().astype(np.float64)
+    return module.bias.detach().cpu().numpy().astype(np.float32)
