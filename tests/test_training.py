@@ -304,7 +304,14 @@ def test_config_reward_is_checked(tmp_path):
 ONE_STEP = {"episode_length_s": 60.0}  # 60 s episodes, one random step each: the env options of most variants
 # The variants tried on the +/-6 deg steps of scenarios.TRAINING_DISTRIBUTION, with their env options
 # besides ONE_STEP; every other variant was tried on the +/-4 deg steps before the split widened.
-VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {"ppo_caps": {}, "ppo_single_step": {}, "sac_single_step": {}}
+STAIRCASES = {"random_step_every_s": 10.0}  # a new random level every 10 s: the env options since the staircases
+VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {
+    "ppo_caps": {},
+    "ppo_single_step": {},
+    "sac_single_step": {},
+    "ppo_stack48": STAIRCASES,
+    "sac_stack48": STAIRCASES,
+}
 ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the env options alone
 
 
@@ -312,7 +319,7 @@ ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the en
 def test_tried_variants_still_load(path):
     """Each variant config recorded in training/configs/variants loads as it is (so the
     README's commands that retrain it still run) and differs from its shipped config in the
-    training reward, its scaling, the CAPS smoothness or one hyperparameter, and in the env
+    training reward, its scaling, the CAPS smoothness, the frame stack or one hyperparameter, and in the env
     options of when it was tried (one step per episode of up to +/-4 deg before the split
     widened, so retraining it reproduces what the README records; today's steps with the
     options of VARIANTS_ON_TODAYS_SPLIT), nothing else; a ``steps_4deg`` variant, and those of
@@ -326,7 +333,7 @@ def test_tried_variants_still_load(path):
     assert (validation_cases_digest(variant) == validation_cases_digest(shipped)) == same_env
     differing = {key for key in shipped if variant[key] != shipped[key]} - {"env_kwargs"}
     changed = {key for key in shipped["hyperparams"] if variant["hyperparams"][key] != shipped["hyperparams"][key]}
-    assert differing <= {"reward", "normalize_reward", "hyperparams", "smoothness"} and len(changed) <= 1
+    assert differing <= {"reward", "normalize_reward", "hyperparams", "smoothness", "frame_stack"} and len(changed) <= 1
     env_only = path.stem.endswith("steps_4deg") or path.stem in ENV_ONLY
     assert bool(differing) != env_only and (differing or not same_env)  # each variant changes something
 

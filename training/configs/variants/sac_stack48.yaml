@@ -1,0 +1,29 @@
+# sac.yaml with a three times longer history: frame_stack 48 (0.48 s at 100 Hz) instead of 16,
+# the change of variants/ppo_stack48.yaml (see its header: PD and the 16-frame policies keep a
+# 1.4 Hz sloshing oscillation on fig10 that the LQG's Kalman filter settles). Compared with
+# sac.yaml on validation only (training/runs/README.md).
+FlexLaunch-v2:
+  algo: sac
+  reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
+  normalize_reward: false  # true: SB3 VecNormalize on the reward only
+  smoothness: null  # CAPS smoothness is PPO only (training/caps.py): null for sac
+  n_timesteps: 1000000  # 24 envs, one gradient step per vector step: about 42k updates (820-1002 s per seed here beside another run)
+  envs_per_scenario: 1
+  frame_stack: 48  # 0.48 s of history (16: 0.16 s), as variants/ppo_stack48.yaml
+  dispersion: 1.0
+  env_kwargs: {episode_length_s: 60.0, random_step_every_s: 10.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
+  policy: MlpPolicy
+  policy_kwargs:
+    net_arch: [128, 128]
+  hyperparams:
+    learning_rate: 3.0e-4
+    buffer_size: 1000000
+    batch_size: 256
+    learning_starts: 10000
+    train_freq: 1
+    gradient_steps: 1
+    gamma: 0.995  # a 2 s horizon at 100 Hz (0.99: 1 s, shorter than the rigid loop's time constant)
+    tau: 0.005
+  eval_freq_steps: 200000
+  eval_episodes_per_scenario: 1
+  checkpoint_freq_steps: 500000
