@@ -419,7 +419,7 @@ def test_revalidation_replays_a_runs_own_validation(tmp_path):
 
 def test_select_command_refuses_episodes_without_revalidate(capsys):
     """``--episodes`` and ``--config`` only mean something with ``--revalidate``: alone each is an
-    error, not ignored."""
+    error, not ignored; a path that is not a finished run is named before anything is flown."""
     from training.select import main as select_main
 
     with pytest.raises(SystemExit) as raised:
@@ -431,6 +431,9 @@ def test_select_command_refuses_episodes_without_revalidate(capsys):
     with pytest.raises(SystemExit) as raised:
         select_main(["--revalidate", "--episodes", "0", "training/runs/ppo_seed0"])
     assert raised.value.code == 2 and "must be a positive integer, got 0" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as raised:  # a file or an unfinished run, not a traceback
+        select_main(["training/runs/ppo_seed0", "training/runs/README.md"])
+    assert raised.value.code == 2 and "README.md is not a finished flexlaunch train run" in capsys.readouterr().err
 
 
 def test_committed_runs_record_the_digest_of_todays_config():

@@ -28,7 +28,10 @@ def validation_return(run_dir: Path) -> float:
 
 
 def _metadata(run_dir: Path) -> dict:
-    return dict(json.loads((Path(run_dir) / "metadata.json").read_text()))
+    path = Path(run_dir) / "metadata.json"
+    if not path.is_file():
+        raise ValueError(f"{path} is missing: {run_dir} is not a finished flexlaunch train run (a folder with metadata.json)")
+    return dict(json.loads(path.read_text()))
 
 
 def training_seed(run_dir: Path) -> int:
@@ -145,6 +148,9 @@ def main(arguments: list[str] | None = None) -> int:
     for name in ("episodes", "config"):
         if getattr(options, name) is not None and not options.revalidate:
             parser.error(f"--{name} goes with --revalidate")
+    for run in options.runs:  # every argument checked before any run is flown
+        if not (run / "metadata.json").is_file():
+            parser.error(f"{run} is not a finished flexlaunch train run (a folder with metadata.json)")
     if not options.revalidate:
         print(runs_table(options.runs))
         print(f"\nships: {choose(options.runs)}")
