@@ -3,9 +3,12 @@
 # benchmark cases x envs_per_scenario, random steps of up to +/-6 deg: TRAINING_DISTRIBUTION),
 # commanded as random staircases: a new random level every 10 s (random_step_every_s; each
 # level within +/-6 deg of zero and of the last), so a 60 s episode holds six transients, not
-# one. The one-step config it replaced (variants/ppo_single_step.yaml) lost every +5 deg test
-# step on 2 of 7 seeds; on the same validation episodes this one scores better on 5 of 5 seeds
-# (training/runs/README.md). Validation (EvalCallback) flies the staircases too.
+# one. Validation (EvalCallback) flies the staircases too.
+# The policy sees the last 48 sensed observations (0.48 s at 100 Hz). With 16
+# (variants/ppo_stack16.yaml), PD and the policies kept a 1.4 Hz sloshing oscillation of
+# +/-1.8 deg or more on the spring-mass cases with ideal sensors, which the LQG's Kalman filter
+# settles; 16 frames cover a quarter of its period. On the same 72 validation episodes per seed
+# the 48-frame runs score better on 5 of 5 seeds (mean 222 against 326; training/runs/README.md).
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
@@ -13,7 +16,7 @@ FlexLaunch-v2:
   smoothness: null  # or CAPS smoothness for PPO: {temporal: lambda_T, spatial: lambda_S, sigma} (training/caps.py)
   n_timesteps: 6000000
   envs_per_scenario: 2
-  frame_stack: 16
+  frame_stack: 48  # 0.48 s of history (16: 0.16 s): two thirds of a period of the 1.4 Hz sloshing oscillation
   dispersion: 1.0
   env_kwargs: {episode_length_s: 60.0, random_step_every_s: 10.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
   policy: MlpPolicy

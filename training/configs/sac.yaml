@@ -1,9 +1,10 @@
 # SAC for FlexLaunch-v2 (rl-baselines3-zoo style). Off-policy: fewer envs, more gradient steps.
 # Trained on the train split's cases commanded as random staircases, as PPO (ppo.yaml): a new
-# random level every 10 s (random_step_every_s). The one-step config it replaced is
-# variants/sac_single_step.yaml; on the same one-step validation episodes this one scores a
-# lower mean over three seeds (176 against 194; better on seed 2, worse on seeds 0 and 1:
-# training/runs/README.md).
+# random level every 10 s (random_step_every_s). The policy sees the last 48 sensed observations
+# (0.48 s), as PPO's; the 16-frame config it replaced is variants/sac_stack16.yaml. On the same
+# 72 validation episodes per seed this one scores better on 3 of 3 seeds (mean 217 against 272,
+# 70 against 101 failed of 216); by the runs' own best validation scores (24 episodes, the best
+# of five evaluations) it is 2-5 worse on each seed (training/runs/README.md).
 FlexLaunch-v2:
   algo: sac
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
@@ -11,7 +12,7 @@ FlexLaunch-v2:
   smoothness: null  # CAPS smoothness is PPO only (training/caps.py): null for sac
   n_timesteps: 1000000  # 24 envs, one gradient step per vector step: about 42k updates (820-1002 s per seed here beside another run)
   envs_per_scenario: 1
-  frame_stack: 16
+  frame_stack: 48  # 0.48 s of history (16: 0.16 s), as ppo.yaml
   dispersion: 1.0
   env_kwargs: {episode_length_s: 60.0, random_step_every_s: 10.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
   policy: MlpPolicy

@@ -1,10 +1,9 @@
-# ppo.yaml with a three times longer history: frame_stack 48 (0.48 s at 100 Hz) instead of 16.
-# Why: on the test split's fig10 (spring-mass sloshing, severe turbulence, ideal sensors) PPO
-# seeds 3 and 4 of ppo.yaml lose 3 and 2 of 20 episodes, late (median 57-59 s). Without
-# turbulence PD and those policies keep a 1.4 Hz, +/-1.8 deg oscillation for good (PPO seed 0's
-# grows to +/-4 deg by 100 s), while the LQG, whose Kalman filter estimates the sloshing states,
-# settles it; turbulence then pushes the oscillation past the divergence bound. 16 frames cover
-# a quarter of its period. Compared with ppo.yaml on validation only (training/runs/README.md).
+# The shipped PPO config until the 48-frame history (ppo.yaml): the same random staircases with
+# a 16-frame history (0.16 s). Its five runs (seeds 0-4) shipped seed 2 and are in the git history
+# (commit 6ce909e, training/runs/ppo_seed*); on the test split they failed only the hold check,
+# on fig10, where seeds 3 and 4 lost 3 and 2 of 20 episodes late (median 57-59 s) to a 1.4 Hz
+# sloshing oscillation that 16 frames (a quarter of its period) did not let them damp.
+# training/runs/README.md compares the two on validation.
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
@@ -12,7 +11,7 @@ FlexLaunch-v2:
   smoothness: null  # or CAPS smoothness for PPO: {temporal: lambda_T, spatial: lambda_S, sigma} (training/caps.py)
   n_timesteps: 6000000
   envs_per_scenario: 2
-  frame_stack: 48  # 0.48 s of history (16: 0.16 s), two thirds of the 1.4 Hz sloshing limit cycle PD and PPO fly on fig10
+  frame_stack: 16
   dispersion: 1.0
   env_kwargs: {episode_length_s: 60.0, random_step_every_s: 10.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
   policy: MlpPolicy

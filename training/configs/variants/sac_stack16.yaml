@@ -1,7 +1,7 @@
-# sac.yaml with a three times longer history: frame_stack 48 (0.48 s at 100 Hz) instead of 16,
-# the change of variants/ppo_stack48.yaml (see its header: PD and the 16-frame policies keep a
-# 1.4 Hz sloshing oscillation on fig10 that the LQG's Kalman filter settles). Compared with
-# sac.yaml on validation only (training/runs/README.md).
+# The shipped SAC config until the 48-frame history (sac.yaml): the same random staircases with
+# a 16-frame history (0.16 s). Its three runs (seeds 0-2) shipped seed 2 and are in the git
+# history (commit 6ce909e, training/runs/sac_seed*). training/runs/README.md compares the two on
+# validation.
 FlexLaunch-v2:
   algo: sac
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
@@ -9,7 +9,7 @@ FlexLaunch-v2:
   smoothness: null  # CAPS smoothness is PPO only (training/caps.py): null for sac
   n_timesteps: 1000000  # 24 envs, one gradient step per vector step: about 42k updates (820-1002 s per seed here beside another run)
   envs_per_scenario: 1
-  frame_stack: 48  # 0.48 s of history (16: 0.16 s), as variants/ppo_stack48.yaml
+  frame_stack: 16
   dispersion: 1.0
   env_kwargs: {episode_length_s: 60.0, random_step_every_s: 10.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
   policy: MlpPolicy
