@@ -264,11 +264,14 @@ def test_a_batch_invariant_policy_acts_as_the_trained_one(key):
     exact = policy.batch_invariant()
     assert policy._layers is None and exact._layers is not None
     rng = np.random.default_rng(3)
-    observations = rng.normal(scale=0.05, size=(7, 4)).astype(np.float32)
-    expected, _ = policy.predict(observations)
-    actions, state = exact.predict(observations)
+    rows = 23  # more than one SIMD width, not a multiple of one
+    observations = rng.normal(scale=0.05, size=(rows, 4)).astype(np.float32)
+    history = rng.normal(scale=0.5, size=(rows, 4 * policy.frame_stack)).astype(np.float32)  # every input non-zero
+    not_starting = np.zeros(rows, dtype=bool)
+    expected, _ = policy.predict(observations, history, not_starting)
+    actions, state = exact.predict(observations, history, not_starting)
     np.testing.assert_allclose(actions, expected, atol=2e-6)
-    for row in range(7):
-        alone, _ = exact.predict(observations[row : row + 1])
+    for row in range(rows):
+        alone, _ = exact.predict(observations[row : row + 1], history[row : row + 1], not_starting[:1])
         assert alone[0, 0] == actions[row, 0]
-    assert state.shape == (7, 4 * policy.frame_stack)
+    assert state.shape == (rows, 4 * policy.frame_stack)

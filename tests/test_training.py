@@ -82,6 +82,11 @@ def test_dense_rows_is_the_product_and_does_not_depend_on_the_batch():
     np.testing.assert_allclose(out, rows.astype(np.float64) @ weights + bias, rtol=1e-4, atol=1e-4)
     for start, stop in ((0, 1), (5, 6), (3, 20), (32, 33)):
         np.testing.assert_array_equal(_dense_rows(rows[start:stop], weights, bias), out[start:stop])
+    with pytest.raises(ValueError, match="disagree in m or k"):  # not a read past the weights' end
+        _dense_rows(rows[:, :64], weights, bias)
+    policy = SB3Policy(None, 48, np.ones(4), "stack only")
+    with pytest.raises(ValueError, match=r"this policy stacks 48 frames of 4: give \(2, 192\)"):
+        policy.predict(np.zeros((2, 4), np.float32), np.zeros((2, 64), np.float32))  # a 16-frame state
 
 
 def test_same_seed_same_training(tmp_path):

@@ -60,7 +60,12 @@ class SB3Policy:
             starts = np.ones(batch.shape[0], dtype=bool)
         else:
             starts = np.zeros(batch.shape[0], dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool)
-        state = np.concatenate([state[:, width:], batch], axis=1)  # the oldest frame out, the newest in (a new array)
+        if state.shape != (batch.shape[0], width * self.frame_stack):
+            raise ValueError(
+                f"state has shape {state.shape}; this policy stacks {self.frame_stack} frames of {width}:"
+                f" give ({batch.shape[0]}, {width * self.frame_stack}), the state its last predict returned, or None"
+            )
+        state = np.concatenate([state[:, width:], batch], axis=1, dtype=np.float32)  # the oldest frame out, the newest in
         if starts.any():
             state[starts, :-width] = 0.0  # a new episode's history is zeros, as VecFrameStack's
         if self._layers is not None and deterministic:
@@ -124,6 +129,8 @@ def _dense_rows(rows: np.ndarray, weights: np.ndarray, bias: np.ndarray) -> np.n
     The loop over outputs is innermost: it vectorises without reordering any sum."""
     n_rows, n_inputs = rows.shape
     n_outputs = weights.shape[1]
+    if weights.shape[0] != n_inputs or bias.shape[0] != n_outputs:  # numba reads past an array's end unchecked
+        raise ValueError("_dense_rows: rows (n, m), weights (m, k) and bias (k,) disagree in m or k")
     out = np.empty((n_rows, n_outputs), dtype=np.float32)
     sums = np.empty(n_outputs, dtype=np.float32)
     for row in range(n_rows):

@@ -148,9 +148,12 @@ def main(arguments: list[str] | None = None) -> int:
     for name in ("episodes", "config"):
         if getattr(options, name) is not None and not options.revalidate:
             parser.error(f"--{name} goes with --revalidate")
+    needed = ("metadata.json", "best_model.zip") if options.revalidate else ("metadata.json", "evaluations.npz")
     for run in options.runs:  # every argument checked before any run is flown
-        if not (run / "metadata.json").is_file():
-            parser.error(f"{run} is not a finished flexlaunch train run (a folder with metadata.json)")
+        missing = [name for name in needed if not (run / name).is_file()]
+        if missing:
+            wanted = " and ".join(needed)
+            parser.error(f"{run} is not a finished flexlaunch train run (a folder with {wanted}; missing {', '.join(missing)})")
     if not options.revalidate:
         print(runs_table(options.runs))
         print(f"\nships: {choose(options.runs)}")
