@@ -320,6 +320,9 @@ VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {
     "sac_stack16": STAIRCASES,
 }
 ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the env options alone
+# The configs shipped before the 48-frame history: they differ from today's in the frame stack
+# alone; every other variant was tried with 16 frames, so it is compared with today's at 16.
+FRAME_STACK_VARIANTS, STACK_WHEN_TRIED = ("ppo_stack16", "sac_stack16"), 16
 
 
 @pytest.mark.parametrize("path", sorted((CONFIGS / "variants").glob("*.yaml")), ids=lambda path: path.stem)
@@ -333,6 +336,8 @@ def test_tried_variants_still_load(path):
     ENV_ONLY, differ in the env options alone."""
     algo = path.stem.split("_")[0]
     variant, shipped = load_config(path, algo), load_config(CONFIGS / f"{algo}.yaml", algo)
+    if path.stem not in FRAME_STACK_VARIANTS:
+        shipped = {**shipped, "frame_stack": STACK_WHEN_TRIED}
     options = VARIANTS_ON_TODAYS_SPLIT.get(path.stem, {"random_step_max_deg": 4.0})
     assert variant["env_kwargs"] == {**ONE_STEP, **options}
     assert validation_episode_steps(variant) == validation_episode_steps(shipped)  # no error: its metadata can be written
