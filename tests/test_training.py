@@ -139,6 +139,21 @@ def test_shipped_policy_flies_the_paper_step():
     assert np.max(np.abs(np.array(theta_deg[-300:]) - 2.0)) < 0.45
 
 
+def test_settled_errors_measure_the_limit_cycle_on_calm_train_cases():
+    """Protects ``select.settled_errors``, the validation report that sees a limit cycle (the
+    validation mean cannot): one flight per calm matrix case of the train split, and on the gyro
+    + spring-mass case the shipped policy's largest error over the last 3 of 10 s is the 0.36 deg
+    that test_shipped_policy_flies_the_paper_step measures on fig15_calm (the same plant and step)."""
+    from flexlaunch_env.sim.scenarios import matrix_cases
+    from training.select import settled_errors
+
+    errors = settled_errors(SHIPPED_POLICY.parent, horizon_s=10.0, last_s=3.0)
+    assert list(errors) == [name for name, options in matrix_cases().items() if options["turbulence"] == "none"]
+    assert 0.2 < errors["flexible+slosh(spring-mass)/gyro@21.5m/none"] < 0.45
+    with pytest.raises(ValueError, match=r"last_s = 12 s must lie in \(0, horizon_s = 10\] s"):
+        settled_errors(SHIPPED_POLICY.parent, horizon_s=10.0, last_s=12.0)
+
+
 def test_benchmark_quick_writes_outputs(tmp_path):
     out = tmp_path / "bench"
     assert main(["benchmark", "--quick", "--out", str(out)]) == 0
@@ -444,6 +459,9 @@ def test_select_command_refuses_episodes_without_revalidate(capsys):
     with pytest.raises(SystemExit) as raised:
         select_main(["--revalidate", "--episodes", "0", "training/runs/ppo_seed0"])
     assert raised.value.code == 2 and "must be a positive integer, got 0" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as raised:
+        select_main(["--settled", "--revalidate", "training/runs/ppo_seed0"])
+    assert raised.value.code == 2 and "--settled and --revalidate are two reports" in capsys.readouterr().err
     with pytest.raises(SystemExit) as raised:  # a file or an unfinished run, not a traceback
         select_main(["training/runs/ppo_seed0", "training/runs/README.md"])
     assert raised.value.code == 2 and "README.md is not a finished flexlaunch train run" in capsys.readouterr().err

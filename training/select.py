@@ -12,6 +12,7 @@ shipped policy. Ties go to the lower training seed. The test split plays no part
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -83,6 +84,19 @@ def runs_table(run_dirs: list[Path]) -> str:
     return "\n".join(lines)
 
 
+def settled_table(run_dirs: list[Path]) -> str:
+    """A markdown table of ``settled_errors`` per run (deg), one column per calm train case."""
+    rows = {run: settled_errors(run) for run in run_dirs}
+    cases = list(next(iter(rows.values())))
+    lines = [
+        f"| run | seed | {' | '.join(cases)} |",
+        "|---|---:|" + "---:|" * len(cases),
+    ]
+    for run, errors in rows.items():
+        lines.append(f"| {run} | {training_seed(run)} | {' | '.join(f'{errors[case]:.3g}' for case in cases)} |")
+    return "\n".join(lines)
+
+
 class Revalidation(NamedTuple):
     scores: np.ndarray  # per validation episode, the benchmark's score
     failed: np.ndarray  # per episode, whether it ended before its last step (diverged or broke up)
@@ -126,6 +140,36 @@ def revalidated_scores(run_dir: Path, config_path: Path | None = None, episodes_
     return Revalidation(-np.asarray(returns, dtype=float) / steps, np.asarray(lengths) < steps)
 
 
+SETTLED_HORIZON_S, SETTLED_LAST_S = 60.0, 10.0
+
+
+def settled_errors(run_dir: Path, horizon_s: float = SETTLED_HORIZON_S, last_s: float = SETTLED_LAST_S) -> dict[str, float]:
+    """Precision once settled, which the validation mean cannot see (a failed episode's 900 per
+    unflown step swamps a limit cycle): per calm case of the train split's matrix (no turbulence,
+    the nominal model, the paper's 2 deg step; deterministic, so one flight each), the largest
+    pitch error (deg) of the run's best model over the last ``last_s`` of ``horizon_s``, inf if it
+    failed. Train cases only: this is validation, the test split plays no part."""
+    from baselines.benchmark import run_episodes  # the benchmark's flight loop (lazy: baselines imports this module)
+    from flexlaunch_env.sim.scenarios import matrix_cases
+    from training.policy import SB3Policy
+
+    if not 0.0 < last_s <= horizon_s:
+        raise ValueError(f"last_s = {last_s:g} s must lie in (0, horizon_s = {horizon_s:g}] s")
+    policy = SB3Policy.load(Path(run_dir) / "best_model.zip").batch_invariant()
+    errors: dict[str, float] = {}
+    for name, options in matrix_cases().items():
+        if options["turbulence"] != "none":
+            continue
+        batch = run_episodes(policy, options, 1, 0, horizon_s, linear=False)
+        if not batch.success[0]:
+            errors[name] = math.inf
+            continue
+        time_s = np.asarray(batch.trace["time_s"]).ravel()
+        error_deg = np.asarray(batch.trace["theta_deg"])[:, 0] - np.asarray(batch.trace["theta_cmd_deg"])[:, 0]
+        errors[name] = float(np.max(np.abs(error_deg[time_s > horizon_s - last_s])))
+    return errors
+
+
 def main(arguments: list[str] | None = None) -> int:
     """``python -m training.select RUN...``: the runs table and the run that ships;
     ``--revalidate [--episodes N] [--config YAML] RUN...``: each run's best model on today's
@@ -138,6 +182,11 @@ def main(arguments: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m training.select", description=main.__doc__)
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--revalidate", action="store_true")
+    parser.add_argument(
+        "--settled",
+        action="store_true",
+        help="each run's largest pitch error over the last 10 of 60 s on the train split's calm cases (nominal, 2 deg)",
+    )
     parser.add_argument("--episodes", type=_positive_int, help="with --revalidate: validation episodes per train case")
     parser.add_argument(
         "--config",
@@ -148,12 +197,18 @@ def main(arguments: list[str] | None = None) -> int:
     for name in ("episodes", "config"):
         if getattr(options, name) is not None and not options.revalidate:
             parser.error(f"--{name} goes with --revalidate")
-    needed = ("metadata.json", "best_model.zip") if options.revalidate else ("metadata.json", "evaluations.npz")
+    flies = options.revalidate or options.settled
+    needed = ("metadata.json", "best_model.zip") if flies else ("metadata.json", "evaluations.npz")
     for run in options.runs:  # every argument checked before any run is flown
         missing = [name for name in needed if not (run / name).is_file()]
         if missing:
             wanted = " and ".join(needed)
             parser.error(f"{run} is not a finished flexlaunch train run (a folder with {wanted}; missing {', '.join(missing)})")
+    if options.settled:
+        if options.revalidate:
+            parser.error("--settled and --revalidate are two reports: give one")
+        print(settled_table(options.runs))
+        return 0
     if not options.revalidate:
         print(runs_table(options.runs))
         print(f"\nships: {choose(options.runs)}")
