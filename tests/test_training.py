@@ -141,9 +141,10 @@ def test_shipped_policy_flies_the_paper_step():
 
 def test_settled_errors_measure_the_limit_cycle_on_calm_train_cases():
     """Protects ``select.settled_errors``, the validation report that sees a limit cycle (the
-    validation mean cannot): one flight per calm matrix case of the train split, and on the gyro
-    + spring-mass case the shipped policy's largest error over the last 3 of 10 s is the 0.36 deg
-    that test_shipped_policy_flies_the_paper_step measures on fig15_calm (the same plant and step)."""
+    validation mean cannot): one flight per calm plant of the train split's matrix, and on the gyro
+    + spring-mass plant the shipped policy's largest error at any step of the last 3 of 10 s is
+    the 0.36 deg that test_shipped_policy_flies_the_paper_step measures step by step on fig15_calm
+    (the same plant and step; the oscillation grows: 0.77 deg over the last 10 of 60 s)."""
     from flexlaunch_env.sim.scenarios import matrix_cases
     from training.select import settled_errors
 

@@ -145,11 +145,12 @@ SETTLED_HORIZON_S, SETTLED_LAST_S = 60.0, 10.0
 
 def settled_errors(run_dir: Path, horizon_s: float = SETTLED_HORIZON_S, last_s: float = SETTLED_LAST_S) -> dict[str, float]:
     """Precision once settled, which the validation mean cannot see (a failed episode's 900 per
-    unflown step swamps a limit cycle): per calm case of the train split's matrix (no turbulence,
-    the nominal model, the paper's 2 deg step; deterministic, so one flight each), the largest
-    pitch error (deg) of the run's best model over the last ``last_s`` of ``horizon_s``, inf if it
-    failed. Train cases only: this is validation, the test split plays no part."""
-    from baselines.benchmark import run_episodes  # the benchmark's flight loop (lazy: baselines imports this module)
+    unflown step swamps a limit cycle): per calm plant of the train split's matrix (no
+    turbulence), flown on the nominal model with the paper's 2 deg step (deterministic, so one
+    flight each), the largest pitch error (deg) of the run's best model at any step of the last
+    ``last_s`` of ``horizon_s`` (the trace's per-window extremes), inf if it failed. The train
+    split's plants only: this is validation, the test split plays no part."""
+    from baselines.benchmark import TRACE_EVERY, run_episodes  # the benchmark's flight loop (lazy: baselines imports this)
     from flexlaunch_env.sim.scenarios import matrix_cases
     from training.policy import SB3Policy
 
@@ -164,9 +165,13 @@ def settled_errors(run_dir: Path, horizon_s: float = SETTLED_HORIZON_S, last_s: 
         if not batch.success[0]:
             errors[name] = math.inf
             continue
-        time_s = np.asarray(batch.trace["time_s"]).ravel()
-        error_deg = np.asarray(batch.trace["theta_deg"])[:, 0] - np.asarray(batch.trace["theta_cmd_deg"])[:, 0]
-        errors[name] = float(np.max(np.abs(error_deg[time_s > horizon_s - last_s])))
+        trace = batch.trace
+        window = np.asarray(trace["time_s"]).ravel() > horizon_s - last_s  # trace windows ending in the last last_s
+        if not window.any():
+            raise ValueError(f"last_s = {last_s:g} s holds no trace window (one every {TRACE_EVERY} steps): give a longer one")
+        command_deg = np.asarray(trace["theta_cmd_deg"])[window, 0]  # a step: constant within each window
+        extremes_deg = [np.asarray(trace[f"theta_deg:{end}"])[window, 0] for end in ("min", "max")]  # every step's
+        errors[name] = float(max(np.max(np.abs(extreme - command_deg)) for extreme in extremes_deg))
     return errors
 
 
@@ -185,7 +190,7 @@ def main(arguments: list[str] | None = None) -> int:
     parser.add_argument(
         "--settled",
         action="store_true",
-        help="each run's largest pitch error over the last 10 of 60 s on the train split's calm cases (nominal, 2 deg)",
+        help="each run's largest pitch error over the last 10 of 60 s on the train split's calm plants (nominal, 2 deg)",
     )
     parser.add_argument("--episodes", type=_positive_int, help="with --revalidate: validation episodes per train case")
     parser.add_argument(
@@ -197,6 +202,8 @@ def main(arguments: list[str] | None = None) -> int:
     for name in ("episodes", "config"):
         if getattr(options, name) is not None and not options.revalidate:
             parser.error(f"--{name} goes with --revalidate")
+    if options.settled and options.revalidate:
+        parser.error("--settled and --revalidate are two reports: give one")
     flies = options.revalidate or options.settled
     needed = ("metadata.json", "best_model.zip") if flies else ("metadata.json", "evaluations.npz")
     for run in options.runs:  # every argument checked before any run is flown
@@ -205,8 +212,6 @@ def main(arguments: list[str] | None = None) -> int:
             wanted = " and ".join(needed)
             parser.error(f"{run} is not a finished flexlaunch train run (a folder with {wanted}; missing {', '.join(missing)})")
     if options.settled:
-        if options.revalidate:
-            parser.error("--settled and --revalidate are two reports: give one")
         print(settled_table(options.runs))
         return 0
     if not options.revalidate:
