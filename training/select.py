@@ -179,7 +179,8 @@ def main(arguments: list[str] | None = None) -> int:
     """``python -m training.select RUN...``: the runs table and the run that ships;
     ``--revalidate [--episodes N] [--config YAML] RUN...``: each run's best model on today's
     validation episodes (N per case, default the config's; those of YAML, default each run's
-    shipped ALGO.yaml), with the failures among them."""
+    shipped ALGO.yaml), with the failures among them; ``--settled RUN...``: each run's
+    ``settled_errors`` on the train split's calm plants."""
     import argparse
 
     from flexlaunch_env.tools.cli import _positive_int  # the flexlaunch commands' own check
