@@ -81,8 +81,8 @@ class SB3Policy:
         """The same policy whose deterministic action is computed in float32 by ``_dense_rows``
         and numpy, row by row the same whatever the batch (torch's float32 products differ with
         the batch size in the last bits: a Monte Carlo flight must not depend on its chunk).
-        Actions agree with ``model.predict``'s to float32 round-off. MLP policies of PPO (tanh or ReLU, clipped to
-        [-1, 1]) and SAC (tanh-squashed mean) only."""
+        Actions agree with ``model.predict``'s to float32 round-off. MLP policies of PPO (tanh
+        or ReLU, clipped to [-1, 1]) and SAC (tanh-squashed mean) only."""
         import torch
 
         policy = self.model.policy
@@ -124,9 +124,10 @@ class SB3Policy:
 @numba.njit(cache=True)
 def _dense_rows(rows: np.ndarray, weights: np.ndarray, bias: np.ndarray) -> np.ndarray:
     """rows @ weights + bias in float32, each output summed over the inputs in index order, row
-    by row, so a row's result does not depend on the batch (BLAS's blocking changes its last bits
-    with the batch size; numpy's float64 einsum, with float64 tanh, was 3x slower for the benchmark's policies).
-    The loop over outputs is innermost: it vectorises without reordering any sum."""
+    by row, so a row's result does not depend on the batch (BLAS's blocking changes its last
+    bits with the batch size; numpy's float64 einsum, with float64 tanh, was 3x slower for the
+    benchmark's policies). The loop over outputs is innermost: it vectorises without
+    reordering any sum."""
     n_rows, n_inputs = rows.shape
     n_outputs = weights.shape[1]
     if weights.shape[0] != n_inputs or bias.shape[0] != n_outputs:  # numba reads past an array's end unchecked
