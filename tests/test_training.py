@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -153,6 +154,27 @@ def test_settled_errors_measure_the_limit_cycle_on_calm_train_cases():
     assert 0.2 < errors["flexible+slosh(spring-mass)/gyro@21.5m/none"] < 0.45
     with pytest.raises(ValueError, match=r"last_s = 12 s must lie in \(0, horizon_s = 10\] s"):
         settled_errors(SHIPPED_POLICY.parent, horizon_s=10.0, last_s=12.0)
+
+
+def test_the_precision_rule_between_configs():
+    """Protects ``select.precise_plants`` and ``choose_config`` (the rule between configs fixed
+    before the frame-tail runs): the median over seeds decides a plant, a failure is imprecise;
+    a config far behind on the validation mean cannot ship by precision, one within the slack
+    can, and among equally precise configs the lower mean ships."""
+    from training.select import choose_config, precise_plants
+
+    seeds = [{"a": 0.05, "b": 0.3, "c": math.inf}, {"a": 0.2, "b": 0.1, "c": 0.01}, {"a": 0.1, "b": 0.4, "c": 0.02}]
+    assert precise_plants(seeds) == 2  # a: median 0.1; b: 0.3; c: 0.02 (one seed failed)
+    assert precise_plants(seeds, precision_deg=0.05) == 1
+    with pytest.raises(ValueError, match="different plants"):
+        precise_plants([{"a": 0.1}, {"b": 0.1}])
+    # the 16- and 48-frame PPO configs as measured (training/runs/README.md): 48 frames ships
+    assert choose_config({"stack16": (326.0, 6), "stack48": (222.0, 0)}) == "stack48"
+    assert choose_config({"stack48": (222.0, 0), "tail": (240.0, 3)}) == "tail"  # within 10 %, more precise
+    assert choose_config({"stack48": (222.0, 0), "tail": (250.0, 8)}) == "stack48"  # 12.6 % behind
+    assert choose_config({"x": (230.0, 4), "y": (225.0, 4)}) == "y"
+    with pytest.raises(ValueError, match="no configs"):
+        choose_config({})
 
 
 def test_benchmark_quick_writes_outputs(tmp_path):

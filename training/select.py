@@ -141,6 +141,35 @@ def revalidated_scores(run_dir: Path, config_path: Path | None = None, episodes_
 
 
 SETTLED_HORIZON_S, SETTLED_LAST_S = 60.0, 10.0
+# Between configs (fixed before the frame-tail runs were flown): precision once settled counts
+# beside the validation mean, which a failure's 900 per unflown step dominates. PRECISION_DEG is
+# PD's largest settled error over the calm train plants where it settles (0.150 deg on the paper's
+# sloshing with ideal sensors; 0.097-0.105 on the others; the LQG, with integral action, 1e-4 or
+# less on all eight); MEAN_SCORE_SLACK is about 1.5 standard errors of a five-seed mean (the
+# 48-frame PPO seeds' revalidated means spread by 35 about 222).
+PRECISION_DEG, MEAN_SCORE_SLACK = 0.15, 0.10
+
+
+def precise_plants(errors_per_seed: list[dict[str, float]], precision_deg: float = PRECISION_DEG) -> int:
+    """How many calm train plants a config flies precisely: those on which the median over its
+    seeds of ``settled_errors`` is at most ``precision_deg`` (a failure, inf, counts as imprecise)."""
+    if not errors_per_seed:
+        raise ValueError("no seeds' settled errors given")
+    plants = set(errors_per_seed[0])
+    if any(set(errors) != plants for errors in errors_per_seed):
+        raise ValueError("the seeds' settled errors cover different plants")
+    return sum(float(np.median([errors[plant] for errors in errors_per_seed])) <= precision_deg for plant in plants)
+
+
+def choose_config(candidates: dict[str, tuple[float, int]], slack: float = MEAN_SCORE_SLACK) -> str:
+    """The config that ships, from each config's (revalidated mean score over its seeds,
+    ``precise_plants``): among the configs whose mean is within ``slack`` (a fraction) of the
+    lowest, the one with the most precise plants; ties to the lower mean. Validation only."""
+    if not candidates:
+        raise ValueError("no configs to choose from")
+    lowest = min(mean for mean, _ in candidates.values())
+    near = {name: value for name, value in candidates.items() if value[0] <= lowest * (1.0 + slack)}
+    return min(near, key=lambda name: (-near[name][1], near[name][0]))
 
 
 def settled_errors(run_dir: Path, horizon_s: float = SETTLED_HORIZON_S, last_s: float = SETTLED_LAST_S) -> dict[str, float]:
@@ -150,13 +179,22 @@ def settled_errors(run_dir: Path, horizon_s: float = SETTLED_HORIZON_S, last_s: 
     flight each), the largest pitch error (deg) of the run's best model at any step of the last
     ``last_s`` of ``horizon_s`` (the trace's per-window extremes), inf if it failed. The train
     split's plants only: this is validation, the test split plays no part."""
+    from training.policy import SB3Policy
+
+    return controller_settled_errors(SB3Policy.load(Path(run_dir) / "best_model.zip").batch_invariant(), horizon_s, last_s)
+
+
+def controller_settled_errors(
+    controller: Any, horizon_s: float = SETTLED_HORIZON_S, last_s: float = SETTLED_LAST_S
+) -> dict[str, float]:
+    """``settled_errors`` of any controller (a classical law too: the reference the precision
+    rule, ``PRECISION_DEG``, compares with)."""
     from baselines.benchmark import TRACE_EVERY, run_episodes  # the benchmark's flight loop (lazy: baselines imports this)
     from flexlaunch_env.sim.scenarios import matrix_cases
-    from training.policy import SB3Policy
 
     if not 0.0 < last_s <= horizon_s:
         raise ValueError(f"last_s = {last_s:g} s must lie in (0, horizon_s = {horizon_s:g}] s")
-    policy = SB3Policy.load(Path(run_dir) / "best_model.zip").batch_invariant()
+    policy = controller
     errors: dict[str, float] = {}
     for name, options in matrix_cases().items():
         if options["turbulence"] != "none":
