@@ -7,6 +7,7 @@ sensed observations.
 
 from __future__ import annotations
 
+import copy
 import json
 from pathlib import Path
 from typing import Any
@@ -15,13 +16,53 @@ import numba
 import numpy as np
 
 
+FRAME_TAIL_KEYS = ("frames", "every")
+
+
+def history_frames(frame_stack: int, frame_tail: dict[str, int] | None = None) -> tuple[int, np.ndarray | None]:
+    """What a policy's history holds and reads: (frames held, indices of the frames read in
+    VecFrameStack's layout, oldest first; None: all). Without a tail, the last ``frame_stack``
+    frames. With ``frame_tail`` {frames: m, every: k}: the last ``frame_stack`` frames and m
+    older ones, k steps apart, back from the oldest of those, so the network reads
+    frame_stack + m frames of a history frame_stack + m k long (16 + 8 x 4: 24 frames, 0.48 s)."""
+    if isinstance(frame_stack, bool) or not isinstance(frame_stack, int) or frame_stack < 1:
+        raise ValueError(f"frame_stack must be a positive integer, got {frame_stack!r}")
+    if frame_tail is None:
+        return frame_stack, None
+    if not isinstance(frame_tail, dict) or set(frame_tail) != set(FRAME_TAIL_KEYS):
+        raise ValueError(f"frame_tail must be null or a mapping with exactly the keys {FRAME_TAIL_KEYS}, got {frame_tail!r}")
+    frames, every = frame_tail["frames"], frame_tail["every"]
+    for key, value, least in (("frames", frames, 1), ("every", every, 2)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < least:
+            raise ValueError(f"frame_tail.{key} must be an integer >= {least}, got {value!r}")
+    held = frame_stack + frames * every
+    lags = [*range(frame_stack), *(frame_stack - 1 + every * n for n in range(1, frames + 1))]  # 0: the newest
+    return held, np.array(sorted(held - 1 - lag for lag in lags), dtype=np.intp)
+
+
+def history_columns(kept: np.ndarray | None, width: int) -> np.ndarray | None:
+    """The columns of a stacked observation (frames of ``width``) that hold the kept frames."""
+    return None if kept is None else (kept[:, None] * width + np.arange(width)).ravel()
+
+
 class SB3Policy:
-    def __init__(self, model: Any, frame_stack: int, observation_scale: np.ndarray, name: str) -> None:
+    def __init__(
+        self,
+        model: Any,
+        frame_stack: int,
+        observation_scale: np.ndarray,
+        name: str,
+        frame_tail: dict[str, int] | None = None,
+    ) -> None:
         self.model = model
-        self.frame_stack = frame_stack
+        self.frame_tail = frame_tail
+        self.frame_stack, kept = history_frames(frame_stack, frame_tail)  # the frames held
         self.observation_scale = np.asarray(observation_scale, dtype=np.float32)
+        self._columns = history_columns(kept, self.observation_scale.size)
         self.name = name
         self.observes = f"the last {frame_stack} sensed observations (error, rate, command, previous action)"
+        if frame_tail is not None:
+            self.observes += f" and {frame_tail['frames']} older ones, {frame_tail['every']} steps apart ({self.frame_stack} steps)"
 
     @classmethod
     def load(cls, path: str | Path, name: str | None = None) -> SB3Policy:
@@ -42,6 +83,7 @@ class SB3Policy:
             int(metadata["frame_stack"]),
             np.array(metadata["observation_scale"]),
             name or f"RL ({metadata['algo'].upper()})",
+            metadata.get("frame_tail"),  # absent in runs from before the key: no tail
         )
 
     def predict(
@@ -51,7 +93,8 @@ class SB3Policy:
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Actions for observations (n, 4) or (4,); ``state`` is the stacked history (n, stack * 4)."""
+        """Actions for observations (n, 4) or (4,); ``state`` is the history held (n, frames held * 4),
+        of which the network reads the kept frames (``history_frames``)."""
         obs = np.asarray(observation, dtype=np.float32)
         batch = obs.reshape(-1, obs.shape[-1]) / self.observation_scale
         width = batch.shape[1]
@@ -68,10 +111,11 @@ class SB3Policy:
         state = np.concatenate([state[:, width:], batch], axis=1, dtype=np.float32)  # the oldest frame out, the newest in
         if starts.any():
             state[starts, :-width] = 0.0  # a new episode's history is zeros, as VecFrameStack's
+        read = state if self._columns is None else state[:, self._columns]
         if self._layers is not None and deterministic:
-            action = self._numpy_action(state)
+            action = self._numpy_action(read)
         else:
-            action, _ = self.model.predict(state, deterministic=deterministic)
+            action, _ = self.model.predict(read, deterministic=deterministic)
         action = np.asarray(action, dtype=np.float32).reshape(-1, 1)
         return (action[0] if obs.ndim == 1 else action), state
 
@@ -102,8 +146,7 @@ class SB3Policy:
                     raise ValueError(f"batch_invariant: unsupported activation {type(following).__name__}")
                 layers.append((_weights(module), _bias(module), activation))
         layers.append((_weights(head), _bias(head), output))
-        exact = SB3Policy(self.model, self.frame_stack, self.observation_scale, self.name)
-        exact.observes = self.observes
+        exact = copy.copy(self)
         exact._layers = layers
         return exact
 

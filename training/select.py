@@ -125,6 +125,8 @@ def revalidated_scores(run_dir: Path, config_path: Path | None = None, episodes_
         config = {**config, "eval_episodes_per_scenario": episodes_per_case}
     if int(config["frame_stack"]) != int(metadata["frame_stack"]):
         raise ValueError(f"{run_dir} stacks {metadata['frame_stack']} frames, the config {config['frame_stack']}")
+    if config["frame_tail"] != metadata.get("frame_tail"):
+        raise ValueError(f"{run_dir} has the frame tail {metadata.get('frame_tail')}, the config {config['frame_tail']}")
     recorded = np.asarray(metadata.get("observation_scale", []), dtype=float)
     if recorded.shape != train.OBSERVATION_SCALE.shape or not np.allclose(recorded, train.OBSERVATION_SCALE):
         raise ValueError(

@@ -11,6 +11,7 @@ validation part: the test split is never seen) and keeps the best. Outputs in ``
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import platform
@@ -22,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from flexlaunch_env.model.layout import SensedObservation
+from training.policy import history_columns, history_frames
 
 ALGORITHMS = ("ppo", "sac")
 # The sensed observation (theta error, q_meas, theta_cmd, previous action) scaled to order 1.
@@ -49,6 +51,7 @@ CONFIG_KEYS = {
     "checkpoint_freq_steps",
     "smoothness",
 }
+OPTIONAL_CONFIG_KEYS = {"frame_tail": None}  # absent from configs written before it: its default
 SMOOTHNESS_KEYS = ("temporal", "spatial", "sigma")  # CAPS's lambda_T, lambda_S and sigma (training/caps.py)
 
 
@@ -122,10 +125,10 @@ def load_config(path: Path, algo: str) -> dict[str, Any]:
     document = yaml.safe_load(path.read_text())
     if not isinstance(document, dict) or "FlexLaunch-v2" not in document:
         raise ValueError(f"{path}: expected a top-level 'FlexLaunch-v2' block")
-    config = document["FlexLaunch-v2"]
-    unknown = sorted(set(config) - CONFIG_KEYS)
+    config = {**OPTIONAL_CONFIG_KEYS, **document["FlexLaunch-v2"]}
+    unknown = sorted(set(config) - CONFIG_KEYS - set(OPTIONAL_CONFIG_KEYS))
     if unknown:
-        raise ValueError(f"{path}: unknown key(s) {unknown}; known: {sorted(CONFIG_KEYS)}")
+        raise ValueError(f"{path}: unknown key(s) {unknown}; known: {sorted(CONFIG_KEYS | set(OPTIONAL_CONFIG_KEYS))}")
     missing = sorted(CONFIG_KEYS - set(config))
     if missing:
         raise ValueError(f"{path}: missing key(s) {missing}")
@@ -139,6 +142,10 @@ def load_config(path: Path, algo: str) -> dict[str, Any]:
     if config["reward"] not in TRAINING_REWARDS:
         raise ValueError(f"{path}: reward = {config['reward']!r}; choose one of {TRAINING_REWARDS}")
     config["smoothness"] = _smoothness(config["smoothness"], algo, path)
+    try:
+        history_frames(config["frame_stack"], config["frame_tail"])
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from None
     return config
 
 
@@ -201,6 +208,42 @@ def _vec_wrappers():
             return observation, shaped, done, infos
 
     return ScaledObservation, TrainingReward
+
+
+def kept_frames(stack: Any, kept: Any) -> Any:
+    """``stack`` (a VecFrameStack) seen through the frames ``history_frames`` keeps (``kept``,
+    indices oldest first; None: all of them), terminal observations too."""
+    if kept is None:
+        return stack
+    import gymnasium as gym
+
+    columns = history_columns(kept, OBSERVATION_SCALE.size)
+    space = stack.observation_space
+    kept_space = gym.spaces.Box(space.low[columns], space.high[columns], dtype=space.dtype)
+    return _kept_frames_class()(stack, kept_space, columns)
+
+
+@functools.cache
+def _kept_frames_class() -> Any:
+    """One class for every such env (EvalCallback warns when training and eval envs' types differ)."""
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class KeptFrames(VecEnvWrapper):
+        def __init__(self, venv: Any, observation_space: Any, columns: np.ndarray) -> None:
+            super().__init__(venv, observation_space=observation_space)
+            self.columns = columns
+
+        def reset(self) -> np.ndarray:
+            return np.asarray(self.venv.reset())[:, self.columns]
+
+        def step_wait(self):
+            observation, reward, done, infos = self.venv.step_wait()
+            for info in infos:
+                if "terminal_observation" in info:
+                    info["terminal_observation"] = info["terminal_observation"][self.columns]
+            return observation[:, self.columns], reward, done, infos
+
+    return KeptFrames
 
 
 SCHEDULED = ("learning_rate", "clip_range")  # rl-baselines3-zoo's "lin_<value>": linear from value to 0
@@ -290,10 +333,12 @@ def build_env(
     gamma: float = 0.99,
     normalize_reward: bool = False,
     evaluation: bool = False,
+    frame_tail: dict[str, int] | None = None,
 ):
     """The SB3 VecEnv stack used for training and evaluation: mixture -> training reward
     (``reward``, TRAINING_REWARDS; ``gamma`` the algorithm's) -> monitor -> observation scale
-    -> frame stack [-> reward scaling]. ``normalize_reward``: SB3's VecNormalize divides the
+    -> frame stack (``frame_stack`` frames, or with ``frame_tail`` the frames ``history_frames``
+    keeps) [-> reward scaling]. ``normalize_reward``: SB3's VecNormalize divides the
     reward by the running standard deviation of the discounted return (rewards only; the
     observation scale stays the fixed OBSERVATION_SCALE, so a policy needs nothing saved beside
     it); ``evaluation``: the stack of an evaluation env, which scores VALIDATION_REWARD, unscaled. Why: SB3's
@@ -310,7 +355,8 @@ def build_env(
     scaled, training_reward = _vec_wrappers()
     # the monitor logs the unscaled training reward
     kind = VALIDATION_REWARD if evaluation else reward
-    stack: Any = VecFrameStack(scaled(VecMonitor(training_reward(venv, kind, gamma))), frame_stack)
+    held, kept = history_frames(frame_stack, frame_tail)
+    stack: Any = kept_frames(VecFrameStack(scaled(VecMonitor(training_reward(venv, kind, gamma))), held), kept)
     if normalize_reward:  # outermost: SB3's off-policy buffer stores VecNormalize's original observations.
         # An evaluation env holds one too, unused (EvalCallback syncs the pair), so it scores raw rewards.
         stack = VecNormalize(
@@ -335,6 +381,7 @@ def validation_env(config: dict[str, Any], seed: int) -> Any:
         float(config["hyperparams"]["gamma"]),
         config["normalize_reward"],
         evaluation=True,
+        frame_tail=config["frame_tail"],
     )
 
 
@@ -394,7 +441,14 @@ def train(
         print(f"building the {len(scenarios)} training cases' model pools ({n_envs} envs)", flush=True)
     gamma = float(config["hyperparams"]["gamma"])  # required (load_config): the training reward reads it too
     env = build_env(
-        scenarios, config["envs_per_scenario"], config["frame_stack"], seed, config["reward"], gamma, config["normalize_reward"]
+        scenarios,
+        config["envs_per_scenario"],
+        config["frame_stack"],
+        seed,
+        config["reward"],
+        gamma,
+        config["normalize_reward"],
+        frame_tail=config["frame_tail"],
     )
     eval_env = validation_env(config, seed)
     algorithm: Any = {"ppo": PPO, "sac": SAC}[algo]
@@ -477,6 +531,7 @@ def train(
         "n_envs": n_envs,
         "wall_time_s": wall_time_s,
         "frame_stack": config["frame_stack"],
+        "frame_tail": config["frame_tail"],
         "reward": config["reward"],
         "normalize_reward": bool(config["normalize_reward"]),
         "smoothness": config["smoothness"],
