@@ -70,6 +70,74 @@ def test_the_policy_wrapper_stacks_frames_as_vecframestack():
         np.testing.assert_array_equal(state, expected)
 
 
+def test_history_frames_keeps_the_recent_frames_and_a_decimated_tail():
+    """Protects ``policy.history_frames``: without a tail every held frame is read; with one, the
+    newest ``frame_stack`` frames and ``frames`` older ones ``every`` steps apart (lags 0-1, 3, 5
+    for 2 + 2 x 2), in VecFrameStack's oldest-first layout; bad tails are refused by name."""
+    from training.policy import history_columns, history_frames
+
+    assert history_frames(16) == (16, None)
+    held, kept = history_frames(2, {"frames": 2, "every": 2})
+    assert held == 6 and kept is not None and kept.tolist() == [0, 2, 4, 5]  # lags 5, 3, 1, 0
+    held, kept = history_frames(16, {"frames": 8, "every": 4})
+    assert held == 48 and kept is not None and kept.tolist() == [*range(0, 32, 4), *range(32, 48)]
+    assert history_columns(np.array([0, 2]), 3).tolist() == [0, 1, 2, 6, 7, 8]
+    for bad, message in (
+        ({"frames": 2}, "exactly the keys"),
+        ({"frames": 0, "every": 2}, r"frame_tail.frames must be an integer >= 1, got 0"),
+        ({"frames": 2, "every": 1}, r"frame_tail.every must be an integer >= 2, got 1"),
+        ({"frames": 2, "every": 2.5}, r"frame_tail.every must be an integer >= 2, got 2.5"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            history_frames(4, bad)
+    with pytest.raises(ValueError, match="frame_stack must be a positive integer, got 0"):
+        history_frames(0)
+
+
+def test_the_frame_tail_reads_the_same_frames_in_training_and_in_the_wrapper():
+    """Protects the frame tail end to end: training's env (build_env with ``frame_tail``) gives
+    the network exactly the kept columns of the full VecFrameStack history, terminal
+    observations included, and SB3Policy.predict, fed the raw observations and episode starts,
+    gives its network those same inputs (a new episode's zeros too)."""
+    from flexlaunch_env.sb3 import FlexLaunchSB3VecEnv
+    from training.policy import history_columns, history_frames
+    from training.train import OBSERVATION_SCALE, build_env
+
+    tail, stack, seed = {"frames": 2, "every": 3}, 2, 4
+    held, kept = history_frames(stack, tail)
+    columns = history_columns(kept, 4)
+    assert columns is not None
+    mixture = [{"preset": "fig15", "episode_length_s": 0.3}, {"preset": "fig8", "episode_length_s": 0.2}]
+    tailed, full = (build_env(mixture, 1, n, seed, frame_tail=t) for n, t in ((stack, tail), (held, None)))
+    raw = FlexLaunchSB3VecEnv.mixture(mixture, 1, seed=seed)
+    raw.seed(seed)
+    assert tailed.observation_space.shape == (4 * (stack + 2),)
+    policy = SB3Policy(None, stack, OBSERVATION_SCALE, "tail only", frame_tail=tail)
+    read: list[np.ndarray] = []
+    policy._layers = []  # the deterministic numpy path; its input recorded below
+    policy._numpy_action = lambda inputs: (read.append(inputs.copy()), np.zeros((inputs.shape[0], 1)))[1]
+    observation, whole = tailed.reset(), full.reset()
+    np.testing.assert_array_equal(observation, whole[:, columns])
+    _, state = policy.predict(raw.reset())
+    np.testing.assert_allclose(read[-1], observation, rtol=1e-6)
+    ended = 0
+    for step in range(35):
+        action = np.full((2, 1), 0.1 * np.sin(step), dtype=np.float32)
+        observation, _, done, infos = tailed.step(action)
+        whole, _, done_full, infos_full = full.step(action)
+        raw_observation, _, done_raw, _ = raw.step(action)
+        np.testing.assert_array_equal(done, done_full)
+        np.testing.assert_array_equal(done, done_raw)
+        np.testing.assert_array_equal(observation, whole[:, columns])
+        _, state = policy.predict(raw_observation, state, done)
+        np.testing.assert_allclose(read[-1], observation, rtol=1e-6)
+        for info, info_full in zip(infos, infos_full, strict=True):
+            if "terminal_observation" in info:
+                np.testing.assert_array_equal(info["terminal_observation"], info_full["terminal_observation"][columns])
+                ended += 1
+    assert ended >= 2 and state.shape == (2, 4 * held)
+
+
 def test_dense_rows_is_the_product_and_does_not_depend_on_the_batch():
     """Protects training.policy._dense_rows (the benchmark's policy layers): rows @ W + b to
     float32 round-off, and each row bit for bit the same alone and in batches of any size."""
@@ -114,6 +182,11 @@ def test_config_validation(tmp_path):
         load_config(CONFIGS / "ppo.yaml", "sac")
     with pytest.raises(ValueError, match="algo = 'dqn'"):
         load_config(CONFIGS / "ppo.yaml", "dqn")
+    tail = tmp_path / "tail.yaml"
+    tail.write_text((CONFIGS / "ppo.yaml").read_text() + "  frame_tail: {frames: 8, every: 1}\n")
+    with pytest.raises(ValueError, match=r"tail.yaml: frame_tail.every must be an integer >= 2, got 1"):
+        load_config(tail, "ppo")
+    assert load_config(CONFIGS / "ppo.yaml", "ppo")["frame_tail"] is None  # a config without the key: no tail
 
 
 def test_shipped_policy_flies_the_paper_step():
@@ -356,18 +429,20 @@ VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {
     "sac_single_step": {},
     "ppo_stack16": STAIRCASES,
     "sac_stack16": STAIRCASES,
+    "ppo_tail": STAIRCASES,
 }
 ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the env options alone
-# The configs shipped before the 48-frame history: they differ from today's in the frame stack
-# alone; every other variant was tried with 16 frames, so it is compared with today's at 16.
-FRAME_STACK_VARIANTS, STACK_WHEN_TRIED = ("ppo_stack16", "sac_stack16"), 16
+# The configs shipped before the 48-frame history, and the frame tail: they differ from today's
+# in the history alone; every other variant was tried with 16 frames, so it is compared with
+# today's at 16.
+FRAME_STACK_VARIANTS, STACK_WHEN_TRIED = ("ppo_stack16", "sac_stack16", "ppo_tail"), 16
 
 
 @pytest.mark.parametrize("path", sorted((CONFIGS / "variants").glob("*.yaml")), ids=lambda path: path.stem)
 def test_tried_variants_still_load(path):
     """Each variant config recorded in training/configs/variants loads as it is (so the
     README's commands that retrain it still run) and differs from its shipped config in the
-    training reward, its scaling, the CAPS smoothness, the frame stack or one hyperparameter, and in the env
+    training reward, its scaling, the CAPS smoothness, the history or one hyperparameter, and in the env
     options of when it was tried (one step per episode of up to +/-4 deg before the split
     widened, so retraining it reproduces what the README records; today's steps with the
     options of VARIANTS_ON_TODAYS_SPLIT), nothing else; a ``steps_4deg`` variant, and those of
@@ -383,7 +458,8 @@ def test_tried_variants_still_load(path):
     assert (validation_cases_digest(variant) == validation_cases_digest(shipped)) == same_env
     differing = {key for key in shipped if variant[key] != shipped[key]} - {"env_kwargs"}
     changed = {key for key in shipped["hyperparams"] if variant["hyperparams"][key] != shipped["hyperparams"][key]}
-    assert differing <= {"reward", "normalize_reward", "hyperparams", "smoothness", "frame_stack"} and len(changed) <= 1
+    history = {"frame_stack", "frame_tail"}  # the history is one change: its length, or its length and tail
+    assert differing <= {"reward", "normalize_reward", "hyperparams", "smoothness", *history} and len(changed) <= 1
     env_only = path.stem.endswith("steps_4deg") or path.stem in ENV_ONLY
     assert bool(differing) != env_only and (differing or not same_env)  # each variant changes something
 
@@ -425,7 +501,8 @@ def test_revalidation_replays_a_runs_own_validation(tmp_path):
     run first flew: for a run with one evaluation (so the best model is the one evaluated), it
     gives back that evaluation's scores and failures exactly, and ``episodes_per_case`` more;
     the run's digest is its config's, and differs for the +/-4 deg steps. It refuses a bad
-    episode count, a config of another frame stack and a run of another observation scale."""
+    episode count, a config of another frame stack or frame tail and a run of another
+    observation scale. The run reads a frame tail (its history and the wrapper's are one)."""
     import yaml
 
     from training.select import revalidated_scores
@@ -436,6 +513,7 @@ def test_revalidation_replays_a_runs_own_validation(tmp_path):
     block = document["FlexLaunch-v2"]
     block["env_kwargs"] = {"episode_length_s": 2.0}
     block["eval_freq_steps"] = 768  # PPO's 400 steps round up to two rollouts of 16 x 24: one evaluation, at the end
+    block["frame_stack"], block["frame_tail"] = 4, {"frames": 2, "every": 3}
     path.write_text(yaml.safe_dump(document))
     metadata = train("ppo", path, 2, tmp_path / "run", timesteps=400, progress=False)
     config = load_config(path, "ppo")
@@ -460,7 +538,11 @@ def test_revalidation_replays_a_runs_own_validation(tmp_path):
     path.write_text(yaml.safe_dump(document))
     with pytest.raises(ValueError, match=f"stacks {stack} frames, the config 8"):
         revalidated_scores(tmp_path / "run", path)
-    block["frame_stack"] = stack
+    block["frame_stack"], block["frame_tail"] = stack, None
+    path.write_text(yaml.safe_dump(document))
+    with pytest.raises(ValueError, match=r"has the frame tail \{'every': 3, 'frames': 2\}, the config None"):
+        revalidated_scores(tmp_path / "run", path)
+    block["frame_tail"] = {"frames": 2, "every": 3}
     path.write_text(yaml.safe_dump(document))
     metadata_path = tmp_path / "run" / "metadata.json"
     metadata_path.write_text(json.dumps({**metadata, "observation_scale": [1.0, 1.0, 1.0, 1.0]}))

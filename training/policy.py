@@ -15,7 +15,6 @@ from typing import Any
 import numba
 import numpy as np
 
-
 FRAME_TAIL_KEYS = ("frames", "every")
 
 
@@ -62,7 +61,8 @@ class SB3Policy:
         self.name = name
         self.observes = f"the last {frame_stack} sensed observations (error, rate, command, previous action)"
         if frame_tail is not None:
-            self.observes += f" and {frame_tail['frames']} older ones, {frame_tail['every']} steps apart ({self.frame_stack} steps)"
+            frames, every = frame_tail["frames"], frame_tail["every"]
+            self.observes += f" and {frames} older ones, {every} steps apart ({self.frame_stack} steps)"
 
     @classmethod
     def load(cls, path: str | Path, name: str | None = None) -> SB3Policy:

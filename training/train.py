@@ -51,7 +51,7 @@ CONFIG_KEYS = {
     "checkpoint_freq_steps",
     "smoothness",
 }
-OPTIONAL_CONFIG_KEYS = {"frame_tail": None}  # absent from configs written before it: its default
+OPTIONAL_CONFIG_KEYS: dict[str, Any] = {"frame_tail": None}  # absent from configs written before it: its default
 SMOOTHNESS_KEYS = ("temporal", "spatial", "sigma")  # CAPS's lambda_T, lambda_S and sigma (training/caps.py)
 
 
@@ -125,7 +125,7 @@ def load_config(path: Path, algo: str) -> dict[str, Any]:
     document = yaml.safe_load(path.read_text())
     if not isinstance(document, dict) or "FlexLaunch-v2" not in document:
         raise ValueError(f"{path}: expected a top-level 'FlexLaunch-v2' block")
-    config = {**OPTIONAL_CONFIG_KEYS, **document["FlexLaunch-v2"]}
+    config: dict[str, Any] = {**OPTIONAL_CONFIG_KEYS, **document["FlexLaunch-v2"]}
     unknown = sorted(set(config) - CONFIG_KEYS - set(OPTIONAL_CONFIG_KEYS))
     if unknown:
         raise ValueError(f"{path}: unknown key(s) {unknown}; known: {sorted(CONFIG_KEYS | set(OPTIONAL_CONFIG_KEYS))}")
