@@ -430,12 +430,13 @@ VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {
     "ppo_stack16": STAIRCASES,
     "sac_stack16": STAIRCASES,
     "ppo_tail": STAIRCASES,
+    "sac_tail": STAIRCASES,
 }
 ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the env options alone
 # The configs shipped before the 48-frame history, and the frame tail: they differ from today's
 # in the history alone; every other variant was tried with 16 frames, so it is compared with
 # today's at 16.
-FRAME_STACK_VARIANTS, STACK_WHEN_TRIED = ("ppo_stack16", "sac_stack16", "ppo_tail"), 16
+FRAME_STACK_VARIANTS, STACK_WHEN_TRIED = ("ppo_stack16", "sac_stack16", "ppo_tail", "sac_tail"), 16
 
 
 @pytest.mark.parametrize("path", sorted((CONFIGS / "variants").glob("*.yaml")), ids=lambda path: path.stem)
