@@ -154,7 +154,7 @@ def test_dense_rows_is_the_product_and_does_not_depend_on_the_batch():
     with pytest.raises(ValueError, match="disagree in m or k"):  # not a read past the weights' end
         _dense_rows(rows[:, :64], weights, bias)
     policy = SB3Policy(None, 48, np.ones(4), "stack only")
-    with pytest.raises(ValueError, match=r"this policy stacks 48 frames of 4: give \(2, 192\)"):
+    with pytest.raises(ValueError, match=r"this policy holds 48 frames of 4: give \(2, 192\)"):
         policy.predict(np.zeros((2, 4), np.float32), np.zeros((2, 64), np.float32))  # a 16-frame state
 
 
@@ -461,6 +461,7 @@ def test_tried_variants_still_load(path):
     changed = {key for key in shipped["hyperparams"] if variant["hyperparams"][key] != shipped["hyperparams"][key]}
     history = {"frame_stack", "frame_tail"}  # the history is one change: its length, or its length and tail
     assert differing <= {"reward", "normalize_reward", "hyperparams", "smoothness", *history} and len(changed) <= 1
+    assert (path.stem in FRAME_STACK_VARIANTS) == bool(differing & history)  # only those change the history
     env_only = path.stem.endswith("steps_4deg") or path.stem in ENV_ONLY
     assert bool(differing) != env_only and (differing or not same_env)  # each variant changes something
 
@@ -501,9 +502,11 @@ def test_revalidation_replays_a_runs_own_validation(tmp_path):
     """``select.revalidated_scores`` flies a run's best model on the validation episodes its
     run first flew: for a run with one evaluation (so the best model is the one evaluated), it
     gives back that evaluation's scores and failures exactly, and ``episodes_per_case`` more;
-    the run's digest is its config's, and differs for the +/-4 deg steps. It refuses a bad
-    episode count, a config of another frame stack or frame tail and a run of another
-    observation scale. The run reads a frame tail (its history and the wrapper's are one)."""
+    the run's digest is its config's, and differs for the +/-4 deg steps. The history is the
+    run's own: a config of another frame stack and no tail (the shipped one's) flies the same
+    episodes to the same scores. It refuses a bad episode count and a run of another observation
+    scale. The run reads a frame tail, and SB3Policy.load brings it along: the loaded policy's
+    network reads the kept columns of the history it holds, in both its forms."""
     import yaml
 
     from training.select import revalidated_scores
@@ -534,17 +537,26 @@ def test_revalidation_replays_a_runs_own_validation(tmp_path):
     assert revalidated_scores(tmp_path / "run", path, episodes_per_case=2).scores.size == 48
     with pytest.raises(ValueError, match="episodes per case must be a positive integer, got 0"):
         revalidated_scores(tmp_path / "run", path, episodes_per_case=0)
-    stack = block["frame_stack"]
-    block["frame_stack"] = 8
-    path.write_text(yaml.safe_dump(document))
-    with pytest.raises(ValueError, match=f"stacks {stack} frames, the config 8"):
-        revalidated_scores(tmp_path / "run", path)
-    block["frame_stack"], block["frame_tail"] = stack, None
-    path.write_text(yaml.safe_dump(document))
-    with pytest.raises(ValueError, match=r"has the frame tail \{'every': 3, 'frames': 2\}, the config None"):
-        revalidated_scores(tmp_path / "run", path)
-    block["frame_tail"] = {"frames": 2, "every": 3}
-    path.write_text(yaml.safe_dump(document))
+    other = tmp_path / "other_history.yaml"
+    block["frame_stack"], block["frame_tail"] = 8, None
+    other.write_text(yaml.safe_dump(document))
+    np.testing.assert_array_equal(revalidated_scores(tmp_path / "run", other).scores, scores)
+    from training.policy import history_columns, history_frames
+
+    held, kept = history_frames(4, {"frames": 2, "every": 3})
+    columns = history_columns(kept, 4)
+    exact = SB3Policy.load(tmp_path / "run" / "best_model.zip")
+    assert (exact.frame_stack, exact.frame_tail, exact.frames_held) == (4, {"frames": 2, "every": 3}, 10)
+    observation = np.random.default_rng(3).normal(scale=0.02, size=(5, 4)).astype(np.float32)
+    for policy in (exact, exact.batch_invariant()):
+        action, state = policy.predict(observation)
+        _, state = policy.predict(observation, state)
+        action, state = policy.predict(observation * 2, state)
+        assert state.shape == (5, 4 * held)
+        expected, _ = exact.model.predict(state[:, columns], deterministic=True)
+        np.testing.assert_allclose(action, expected, atol=1e-6)
+    with pytest.raises(ValueError, match=r"holds 10 frames of 4 \(4 \+ 2 every 3\): give \(5, 40\)"):
+        exact.predict(observation, np.zeros((5, 16), np.float32))
     metadata_path = tmp_path / "run" / "metadata.json"
     metadata_path.write_text(json.dumps({**metadata, "observation_scale": [1.0, 1.0, 1.0, 1.0]}))
     with pytest.raises(ValueError, match="scaled its observations by"):

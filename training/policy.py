@@ -54,15 +54,15 @@ class SB3Policy:
         frame_tail: dict[str, int] | None = None,
     ) -> None:
         self.model = model
-        self.frame_tail = frame_tail
-        self.frame_stack, kept = history_frames(frame_stack, frame_tail)  # the frames held
+        self.frame_stack, self.frame_tail = frame_stack, frame_tail  # the run's config's
+        self.frames_held, kept = history_frames(frame_stack, frame_tail)
         self.observation_scale = np.asarray(observation_scale, dtype=np.float32)
         self._columns = history_columns(kept, self.observation_scale.size)
         self.name = name
         self.observes = f"the last {frame_stack} sensed observations (error, rate, command, previous action)"
         if frame_tail is not None:
             frames, every = frame_tail["frames"], frame_tail["every"]
-            self.observes += f" and {frames} older ones, {every} steps apart ({self.frame_stack} steps)"
+            self.observes += f" and {frames} older ones, {every} steps apart ({self.frames_held} steps)"
 
     @classmethod
     def load(cls, path: str | Path, name: str | None = None) -> SB3Policy:
@@ -99,14 +99,19 @@ class SB3Policy:
         batch = obs.reshape(-1, obs.shape[-1]) / self.observation_scale
         width = batch.shape[1]
         if state is None:
-            state = np.zeros((batch.shape[0], width * self.frame_stack), dtype=np.float32)
+            state = np.zeros((batch.shape[0], width * self.frames_held), dtype=np.float32)
             starts = np.ones(batch.shape[0], dtype=bool)
         else:
             starts = np.zeros(batch.shape[0], dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool)
-        if state.shape != (batch.shape[0], width * self.frame_stack):
+        if state.shape != (batch.shape[0], width * self.frames_held):
+            tail = (
+                ""
+                if self.frame_tail is None
+                else f" ({self.frame_stack} + {self.frame_tail['frames']} every {self.frame_tail['every']})"
+            )
             raise ValueError(
-                f"state has shape {state.shape}; this policy stacks {self.frame_stack} frames of {width}:"
-                f" give ({batch.shape[0]}, {width * self.frame_stack}), the state its last predict returned, or None"
+                f"state has shape {state.shape}; this policy holds {self.frames_held} frames of {width}{tail}:"
+                f" give ({batch.shape[0]}, {width * self.frames_held}), the state its last predict returned, or None"
             )
         state = np.concatenate([state[:, width:], batch], axis=1, dtype=np.float32)  # the oldest frame out, the newest in
         if starts.any():

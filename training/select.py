@@ -106,7 +106,8 @@ def revalidated_scores(run_dir: Path, config_path: Path | None = None, episodes_
     """The per-episode scores and failures of a run's ``best_model.zip`` on the validation part of the train
     split as it is now (``train.validation_env`` of the run's seed, under ``config_path``, by
     default the shipped config of the run's algorithm; ``episodes_per_case`` in place of its
-    ``eval_episodes_per_scenario``). A run's own ``evaluations.npz`` holds the split it was
+    ``eval_episodes_per_scenario``), read through the run's own history (its frame stack and
+    tail, from its metadata). A run's own ``evaluations.npz`` holds the split it was
     trained on, and its best of several evaluations, each on other episodes; this flies runs of
     either split on today's cases, a run of seed s on the episodes of seed s, so two configs'
     runs of one seed meet the same episodes: configs compare on validation, never on the test
@@ -123,10 +124,8 @@ def revalidated_scores(run_dir: Path, config_path: Path | None = None, episodes_
         if isinstance(episodes_per_case, bool) or not isinstance(episodes_per_case, int) or episodes_per_case < 1:
             raise ValueError(f"episodes per case must be a positive integer, got {episodes_per_case!r}")
         config = {**config, "eval_episodes_per_scenario": episodes_per_case}
-    if int(config["frame_stack"]) != int(metadata["frame_stack"]):
-        raise ValueError(f"{run_dir} stacks {metadata['frame_stack']} frames, the config {config['frame_stack']}")
-    if config["frame_tail"] != metadata.get("frame_tail"):
-        raise ValueError(f"{run_dir} has the frame tail {metadata.get('frame_tail')}, the config {config['frame_tail']}")
+    # the episodes are the config's, the history the run's own (it is not part of the episodes' digest)
+    config = {**config, "frame_stack": int(metadata["frame_stack"]), "frame_tail": metadata.get("frame_tail")}
     recorded = np.asarray(metadata.get("observation_scale", []), dtype=float)
     if recorded.shape != train.OBSERVATION_SCALE.shape or not np.allclose(recorded, train.OBSERVATION_SCALE):
         raise ValueError(
@@ -147,14 +146,16 @@ SETTLED_HORIZON_S, SETTLED_LAST_S = 60.0, 10.0
 # beside the validation mean, which a failure's 900 per unflown step dominates. PRECISION_DEG is
 # PD's largest settled error over the calm train plants where it settles (0.150 deg on the paper's
 # sloshing with ideal sensors; 0.097-0.105 on the others; the LQG, with integral action, 1e-4 or
-# less on all eight); MEAN_SCORE_SLACK is about 1.5 standard errors of a five-seed mean (the
-# 48-frame PPO seeds' revalidated means spread by 35 about 222).
+# less on all eight); MEAN_SCORE_SLACK (22 of 222) is 1.35 standard errors of a five-seed mean
+# (the 48-frame PPO seeds' revalidated means: standard deviation 37), about one of the
+# difference of two such means.
 PRECISION_DEG, MEAN_SCORE_SLACK = 0.15, 0.10
 
 
 def precise_plants(errors_per_seed: list[dict[str, float]], precision_deg: float = PRECISION_DEG) -> int:
     """How many calm train plants a config flies precisely: those on which the median over its
-    seeds of ``settled_errors`` is at most ``precision_deg`` (a failure, inf, counts as imprecise)."""
+    seeds of ``settled_errors`` is at most ``precision_deg`` (a failed seed's inf enters the
+    median as the largest error)."""
     if not errors_per_seed:
         raise ValueError("no seeds' settled errors given")
     plants = set(errors_per_seed[0])
@@ -169,6 +170,8 @@ def choose_config(candidates: dict[str, tuple[float, int]], slack: float = MEAN_
     lowest, the one with the most precise plants; ties to the lower mean. Validation only."""
     if not candidates:
         raise ValueError("no configs to choose from")
+    if any(not mean >= 0.0 for mean, _ in candidates.values()):  # a score is a mean cost: never negative
+        raise ValueError(f"mean scores must be numbers >= 0, got {candidates}")
     lowest = min(mean for mean, _ in candidates.values())
     near = {name: value for name, value in candidates.items() if value[0] <= lowest * (1.0 + slack)}
     return min(near, key=lambda name: (-near[name][1], near[name][0]))
@@ -196,12 +199,11 @@ def controller_settled_errors(
 
     if not 0.0 < last_s <= horizon_s:
         raise ValueError(f"last_s = {last_s:g} s must lie in (0, horizon_s = {horizon_s:g}] s")
-    policy = controller
     errors: dict[str, float] = {}
     for name, options in matrix_cases().items():
         if options["turbulence"] != "none":
             continue
-        batch = run_episodes(policy, options, 1, 0, horizon_s, linear=False)
+        batch = run_episodes(controller, options, 1, 0, horizon_s, linear=False)
         if not batch.success[0]:
             errors[name] = math.inf
             continue

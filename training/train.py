@@ -229,6 +229,8 @@ def _kept_frames_class() -> Any:
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
     class KeptFrames(VecEnvWrapper):
+        """The ``columns`` of VecFrameStack's history (terminal observations too): the frames kept."""
+
         def __init__(self, venv: Any, observation_space: Any, columns: np.ndarray) -> None:
             super().__init__(venv, observation_space=observation_space)
             self.columns = columns
