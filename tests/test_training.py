@@ -186,14 +186,14 @@ def test_config_validation(tmp_path):
     tail.write_text((CONFIGS / "ppo.yaml").read_text() + "  frame_tail: {frames: 8, every: 1}\n")
     with pytest.raises(ValueError, match=r"tail.yaml: frame_tail.every must be an integer >= 2, got 1"):
         load_config(tail, "ppo")
-    assert load_config(CONFIGS / "ppo.yaml", "ppo")["frame_tail"] is None  # a config without the key: no tail
+    assert load_config(CONFIGS / "variants" / "ppo_stack48.yaml", "ppo")["frame_tail"] is None  # no key: no tail
 
 
 def test_shipped_policy_flies_the_paper_step():
     """The shipped policy (the run of five the validation rule ships, FlexLaunch-v2, 60 s episodes)
     holds the paper's 2 deg step with gyros and spring-mass sloshing, no turbulence, for 10 s
-    (measured: within 0.36 deg over the last 3 s, a slowly growing 0.8 Hz oscillation; the
-    16-frame policy before it settled within 0.06 deg), and each env of a batch gets the action it
+    (measured: within 0.31 deg over the last 3 s, an oscillation that grows to 0.42 deg by 60 s;
+    the 48-frame policy before it 0.36, the 16-frame one 0.06), and each env of a batch gets the action it
     would get alone, to float32 round-off (its frame stack is per env)."""
     from flexlaunch_env.env import FlexLaunchVectorEnv
 
@@ -217,8 +217,8 @@ def test_settled_errors_measure_the_limit_cycle_on_calm_train_cases():
     """Protects ``select.settled_errors``, the validation report that sees a limit cycle (the
     validation mean cannot): one flight per calm plant of the train split's matrix, and on the gyro
     + spring-mass plant the shipped policy's largest error at any step of the last 3 of 10 s is
-    the 0.36 deg that test_shipped_policy_flies_the_paper_step measures step by step on fig15_calm
-    (the same plant and step; the oscillation grows: 0.77 deg over the last 10 of 60 s)."""
+    the 0.31 deg that test_shipped_policy_flies_the_paper_step measures step by step on fig15_calm
+    (the same plant and step; the oscillation grows: 0.42 deg over the last 10 of 60 s)."""
     from flexlaunch_env.sim.scenarios import matrix_cases
     from training.select import settled_errors
 
@@ -429,14 +429,14 @@ VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {
     "sac_single_step": {},
     "ppo_stack16": STAIRCASES,
     "sac_stack16": STAIRCASES,
-    "ppo_tail": STAIRCASES,
+    "ppo_stack48": STAIRCASES,
     "sac_tail": STAIRCASES,
 }
 ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the env options alone
-# The configs shipped before the 48-frame history, and the frame tail: they differ from today's
-# in the history alone; every other variant was tried with 16 frames, so it is compared with
-# today's at 16.
-FRAME_STACK_VARIANTS, STACK_WHEN_TRIED = ("ppo_stack16", "sac_stack16", "ppo_tail", "sac_tail"), 16
+# The configs shipped before the frame tail (16 and 48 frames) and SAC's frame tail: they differ
+# from today's in the history alone; every other variant was tried with 16 frames and no tail,
+# so it is compared with today's at that history.
+FRAME_STACK_VARIANTS, STACK_WHEN_TRIED = ("ppo_stack16", "sac_stack16", "ppo_stack48", "sac_tail"), 16
 
 
 @pytest.mark.parametrize("path", sorted((CONFIGS / "variants").glob("*.yaml")), ids=lambda path: path.stem)
@@ -451,7 +451,7 @@ def test_tried_variants_still_load(path):
     algo = path.stem.split("_")[0]
     variant, shipped = load_config(path, algo), load_config(CONFIGS / f"{algo}.yaml", algo)
     if path.stem not in FRAME_STACK_VARIANTS:
-        shipped = {**shipped, "frame_stack": STACK_WHEN_TRIED}
+        shipped = {**shipped, "frame_stack": STACK_WHEN_TRIED, "frame_tail": None}
     options = VARIANTS_ON_TODAYS_SPLIT.get(path.stem, {"random_step_max_deg": 4.0})
     assert variant["env_kwargs"] == {**ONE_STEP, **options}
     assert validation_episode_steps(variant) == validation_episode_steps(shipped)  # no error: its metadata can be written

@@ -4,11 +4,12 @@
 # commanded as random staircases: a new random level every 10 s (random_step_every_s; each
 # level within +/-6 deg of zero and of the last), so a 60 s episode holds six transients, not
 # one. Validation (EvalCallback) flies the staircases too.
-# The policy sees the last 48 sensed observations (0.48 s at 100 Hz). With 16
-# (variants/ppo_stack16.yaml), PD and the policies kept a 1.4 Hz sloshing oscillation of
-# +/-1.8 deg or more on the spring-mass cases with ideal sensors, which the LQG's Kalman filter
-# settles; 16 frames cover a quarter of its period. On the same 72 validation episodes per seed
-# the 48-frame runs score better on 5 of 5 seeds (mean 222 against 326; training/runs/README.md).
+# The policy sees the last 16 sensed observations and 8 older ones, 4 steps apart, back to
+# 0.48 s (frame_tail; training.policy.history_frames): 24 frames, 96 inputs. 16 frames alone
+# (variants/ppo_stack16.yaml) left a 1.4 Hz sloshing oscillation of +/-1.8 deg or more on the
+# spring-mass cases with ideal sensors; 48 (variants/ppo_stack48.yaml) damped it and
+# limit-cycled at 0.5-1.2 deg with gyros. Trained as variants/ppo_tail.yaml; chosen over 48
+# frames on validation by select.choose_config (training/runs/README.md).
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
@@ -16,7 +17,8 @@ FlexLaunch-v2:
   smoothness: null  # or CAPS smoothness for PPO: {temporal: lambda_T, spatial: lambda_S, sigma} (training/caps.py)
   n_timesteps: 6000000
   envs_per_scenario: 2
-  frame_stack: 48  # 0.48 s of history (16: 0.16 s): two thirds of a period of the 1.4 Hz sloshing oscillation
+  frame_stack: 16  # the newest frames, every one
+  frame_tail: {frames: 8, every: 4}  # then every 4th frame back to 48 steps (0.48 s)
   dispersion: 1.0
   env_kwargs: {episode_length_s: 60.0, random_step_every_s: 10.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
   policy: MlpPolicy

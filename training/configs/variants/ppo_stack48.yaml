@@ -1,8 +1,9 @@
-# PPO with a 16-frame history and a decimated tail (tried against the shipped 48 frames,
-# ppo.yaml): the last 16 sensed observations (0.16 s, at which the 16-frame policies settled to
-# 0.003-0.11 deg on the calm train plants) and 8 older ones, 4 steps apart, back to 0.48 s (the
-# 48-frame history's reach, which let it damp fig10's 1.4 Hz sloshing oscillation): 24 frames
-# read, 96 inputs instead of 192. Chosen or not by select.choose_config on validation.
+# The shipped PPO config until the frame tail (ppo.yaml): the same random staircases with the
+# last 48 sensed observations (0.48 s). Its five runs (seeds 0-4) shipped seed 1 and are in the
+# git history (commit 6886e23, training/runs/ppo_seed*); on the test split they held every
+# episode and failed the score, biased-sensor and effort checks: with gyros on the spring-mass
+# plant every seed ended in a 0.5-1.2 deg oscillation. training/runs/README.md compares it with
+# the frame tail on validation (select.choose_config).
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
@@ -10,8 +11,7 @@ FlexLaunch-v2:
   smoothness: null  # or CAPS smoothness for PPO: {temporal: lambda_T, spatial: lambda_S, sigma} (training/caps.py)
   n_timesteps: 6000000
   envs_per_scenario: 2
-  frame_stack: 16  # the newest frames, every one
-  frame_tail: {frames: 8, every: 4}  # then every 4th frame back to 48 steps (0.48 s)
+  frame_stack: 48  # 0.48 s of history (16: 0.16 s): two thirds of a period of the 1.4 Hz sloshing oscillation
   dispersion: 1.0
   env_kwargs: {episode_length_s: 60.0, random_step_every_s: 10.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
   policy: MlpPolicy
