@@ -430,13 +430,13 @@ VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {
     "ppo_stack16": STAIRCASES,
     "sac_stack16": STAIRCASES,
     "ppo_stack48": STAIRCASES,
-    "sac_tail": STAIRCASES,
+    "sac_stack48": STAIRCASES,
 }
 ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the env options alone
 # The configs shipped before the frame tail (16 and 48 frames) and SAC's frame tail: they differ
 # from today's in the history alone; every other variant was tried with 16 frames and no tail,
 # so it is compared with today's at that history.
-FRAME_STACK_VARIANTS, STACK_WHEN_TRIED = ("ppo_stack16", "sac_stack16", "ppo_stack48", "sac_tail"), 16
+FRAME_STACK_VARIANTS, STACK_WHEN_TRIED = ("ppo_stack16", "sac_stack16", "ppo_stack48", "sac_stack48"), 16
 
 
 @pytest.mark.parametrize("path", sorted((CONFIGS / "variants").glob("*.yaml")), ids=lambda path: path.stem)

@@ -1,10 +1,9 @@
 # SAC for FlexLaunch-v2 (rl-baselines3-zoo style). Off-policy: fewer envs, more gradient steps.
 # Trained on the train split's cases commanded as random staircases, as PPO (ppo.yaml): a new
-# random level every 10 s (random_step_every_s). The policy sees the last 48 sensed observations
-# (0.48 s), as PPO's; the 16-frame config it replaced is variants/sac_stack16.yaml. On the same
-# 72 validation episodes per seed this one scores better on 3 of 3 seeds (mean 217 against 272,
-# 70 against 101 failed of 216); by the runs' own best validation scores (24 episodes, the best
-# of five evaluations) it is 2-5 worse on each seed (training/runs/README.md).
+# random level every 10 s (random_step_every_s). The policy sees PPO's history: the last 16
+# sensed observations and 8 older ones, 4 steps apart, back to 0.48 s (frame_tail). Trained as
+# variants/sac_tail.yaml; chosen over 48 frames (variants/sac_stack48.yaml; 16 frames:
+# variants/sac_stack16.yaml) on validation by select.choose_config (training/runs/README.md).
 FlexLaunch-v2:
   algo: sac
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
@@ -12,7 +11,8 @@ FlexLaunch-v2:
   smoothness: null  # CAPS smoothness is PPO only (training/caps.py): null for sac
   n_timesteps: 1000000  # 24 envs, one gradient step per vector step: about 42k updates (876-1044 s per seed here beside another run)
   envs_per_scenario: 1
-  frame_stack: 48  # 0.48 s of history (16: 0.16 s), as ppo.yaml
+  frame_stack: 16  # the newest frames, every one
+  frame_tail: {frames: 8, every: 4}  # then every 4th frame back to 48 steps (0.48 s)
   dispersion: 1.0
   env_kwargs: {episode_length_s: 60.0, random_step_every_s: 10.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
   policy: MlpPolicy

@@ -1,6 +1,8 @@
-# SAC with the frame tail of variants/ppo_tail.yaml (the last 16 sensed observations and 8 older
-# ones, 4 steps apart, back to 0.48 s: 24 frames read, 96 inputs instead of 192), against the
-# shipped 48 frames (sac.yaml). Chosen or not by select.choose_config on validation.
+# The shipped SAC config until the frame tail (sac.yaml): the same random staircases with the
+# last 48 sensed observations (0.48 s). Its three runs (seeds 0-2) shipped seed 2 and are in the
+# git history (commit dae2c05, training/runs/sac_seed*); on the test split they held 500, 499 and
+# 500 of 500 and passed none of the four checks. training/runs/README.md compares it with the
+# frame tail on validation (select.choose_config).
 FlexLaunch-v2:
   algo: sac
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
@@ -8,8 +10,7 @@ FlexLaunch-v2:
   smoothness: null  # CAPS smoothness is PPO only (training/caps.py): null for sac
   n_timesteps: 1000000  # 24 envs, one gradient step per vector step: about 42k updates (876-1044 s per seed here beside another run)
   envs_per_scenario: 1
-  frame_stack: 16  # the newest frames, every one
-  frame_tail: {frames: 8, every: 4}  # then every 4th frame back to 48 steps (0.48 s)
+  frame_stack: 48  # 0.48 s of history (16: 0.16 s), as ppo.yaml
   dispersion: 1.0
   env_kwargs: {episode_length_s: 60.0, random_step_every_s: 10.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
   policy: MlpPolicy
