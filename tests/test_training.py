@@ -431,26 +431,29 @@ VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {
     "sac_stack16": STAIRCASES,
     "ppo_stack48": STAIRCASES,
     "sac_stack48": STAIRCASES,
+    "ppo_log_std_2": STAIRCASES,
 }
 ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the env options alone
 # The configs shipped before the frame tail (16 and 48 frames) and SAC's frame tail: they differ
 # from today's in the history alone; every other variant was tried with 16 frames and no tail,
 # so it is compared with today's at that history.
 FRAME_STACK_VARIANTS, STACK_WHEN_TRIED = ("ppo_stack16", "sac_stack16", "ppo_stack48", "sac_stack48"), 16
+TODAYS_HISTORY = ("ppo_log_std_2",)  # tried on today's history: compared with today's config as it is
 
 
 @pytest.mark.parametrize("path", sorted((CONFIGS / "variants").glob("*.yaml")), ids=lambda path: path.stem)
 def test_tried_variants_still_load(path):
     """Each variant config recorded in training/configs/variants loads as it is (so the
     README's commands that retrain it still run) and differs from its shipped config in the
-    training reward, its scaling, the CAPS smoothness, the history or one hyperparameter, and in the env
+    training reward, its scaling, the CAPS smoothness, the history, one hyperparameter or one
+    policy setting, and in the env
     options of when it was tried (one step per episode of up to +/-4 deg before the split
     widened, so retraining it reproduces what the README records; today's steps with the
     options of VARIANTS_ON_TODAYS_SPLIT), nothing else; a ``steps_4deg`` variant, and those of
     ENV_ONLY, differ in the env options alone."""
     algo = path.stem.split("_")[0]
     variant, shipped = load_config(path, algo), load_config(CONFIGS / f"{algo}.yaml", algo)
-    if path.stem not in FRAME_STACK_VARIANTS:
+    if path.stem not in FRAME_STACK_VARIANTS + TODAYS_HISTORY:
         shipped = {**shipped, "frame_stack": STACK_WHEN_TRIED, "frame_tail": None}
     options = VARIANTS_ON_TODAYS_SPLIT.get(path.stem, {"random_step_max_deg": 4.0})
     assert variant["env_kwargs"] == {**ONE_STEP, **options}
@@ -460,7 +463,9 @@ def test_tried_variants_still_load(path):
     differing = {key for key in shipped if variant[key] != shipped[key]} - {"env_kwargs"}
     changed = {key for key in shipped["hyperparams"] if variant["hyperparams"][key] != shipped["hyperparams"][key]}
     history = {"frame_stack", "frame_tail"}  # the history is one change: its length, or its length and tail
-    assert differing <= {"reward", "normalize_reward", "hyperparams", "smoothness", *history} and len(changed) <= 1
+    network = {key for key in shipped["policy_kwargs"] if variant["policy_kwargs"].get(key) != shipped["policy_kwargs"][key]}
+    assert differing <= {"reward", "normalize_reward", "hyperparams", "smoothness", "policy_kwargs", *history}
+    assert len(changed) <= 1 and len(network) <= 1 and set(variant["policy_kwargs"]) == set(shipped["policy_kwargs"])
     assert (path.stem in FRAME_STACK_VARIANTS) == bool(differing & history)  # only those change the history
     env_only = path.stem.endswith("steps_4deg") or path.stem in ENV_ONLY
     assert bool(differing) != env_only and (differing or not same_env)  # each variant changes something
