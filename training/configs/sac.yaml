@@ -9,7 +9,7 @@ FlexLaunch-v2:
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
   normalize_reward: false  # true: SB3 VecNormalize on the reward only
   smoothness: null  # CAPS smoothness is PPO only (training/caps.py): null for sac
-  n_timesteps: 1000000  # 24 envs, one gradient step per vector step: about 42k updates (876-1044 s per seed here beside another run)
+  n_timesteps: 1000000  # 24 envs, one gradient step per vector step: about 42k updates (959-1125 s per seed here beside another run)
   envs_per_scenario: 1
   frame_stack: 16  # the newest frames, every one
   frame_tail: {frames: 8, every: 4}  # then every 4th frame back to 48 steps (0.48 s)
