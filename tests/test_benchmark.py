@@ -137,6 +137,16 @@ def test_the_shipped_run_is_chosen_on_validation_and_seeds_are_aggregated(tmp_pa
         choose([*runs, older])  # an exp(-c) return against minus a score: no common scale
     with pytest.raises(ValueError, match="validated on different rewards"):
         controllers(None, True, [*runs, older])  # the benchmark refuses before flying anything
+    import json
+
+    (tmp_path / "longer").mkdir()  # a run of another history (the 48-frame config's, say)
+    longer = _fake_run(tmp_path / "longer", 3, 20.0)
+    metadata = json.loads((longer / "metadata.json").read_text())
+    (longer / "metadata.json").write_text(json.dumps({**metadata, "frame_stack": 48, "frame_tail": None}))
+    with pytest.raises(ValueError, match=r"read different histories .*choose_config"):
+        choose([*runs, longer])
+    with pytest.raises(ValueError, match="read different histories"):
+        controllers(None, True, [*runs, longer])  # before flying anything
     (tmp_path / "narrower").mkdir()  # validated on other cases (the train split's steps were +/-4 deg)
     narrower = _fake_run(tmp_path / "narrower", 3, 20.0, cases="before")
     with pytest.raises(ValueError, match=r"validated on different cases .*\['before', 'today'\].*--revalidate"):

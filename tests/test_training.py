@@ -35,15 +35,22 @@ def tiny_config(tmp_path: Path, algo: str) -> Path:
 
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
 def test_training_smoke_runs_end_to_end(tmp_path, algo):
-    """A tiny budget through `train`: model, metadata and logs are written and the policy loads."""
+    """A tiny budget through `train`: model, metadata and logs are written and the policy loads
+    with the shipped config's history (the network reads the kept frames, the state holds all)."""
+    from training.policy import history_frames
+
     metadata = train(algo, tiny_config(tmp_path, algo), 3, tmp_path, timesteps=600, progress=False)
     assert (tmp_path / "final_model.zip").is_file() and (tmp_path / "progress.csv").is_file()
-    stack = load_config(CONFIGS / f"{algo}.yaml", algo)["frame_stack"]
-    assert metadata["seed"] == 3 and metadata["frame_stack"] == stack
+    config = load_config(CONFIGS / f"{algo}.yaml", algo)
+    held, kept = history_frames(config["frame_stack"], config["frame_tail"])
+    assert metadata["seed"] == 3 and metadata["frame_stack"] == config["frame_stack"]
+    assert metadata["frame_tail"] == config["frame_tail"]
     assert json.loads((tmp_path / "metadata.json").read_text())["algo"] == algo
     policy = SB3Policy.load(tmp_path / "final_model.zip")
+    inputs = held if kept is None else kept.size
+    assert policy.model.observation_space.shape == (4 * inputs,)
     action, state = policy.predict(np.zeros((2, 4), dtype=np.float32))
-    assert action.shape == (2, 1) and state.shape == (2, 4 * stack)
+    assert action.shape == (2, 1) and state.shape == (2, 4 * held)
 
 
 def test_the_policy_wrapper_stacks_frames_as_vecframestack():
@@ -194,7 +201,7 @@ def test_shipped_policy_flies_the_paper_step():
     holds the paper's 2 deg step with gyros and spring-mass sloshing, no turbulence, for 10 s
     (measured: within 0.31 deg over the last 3 s, an oscillation that grows to 0.42 deg by 60 s;
     the 48-frame policy before it 0.36, the 16-frame one 0.06), and each env of a batch gets the action it
-    would get alone, to float32 round-off (its frame stack is per env)."""
+    would get alone, to float32 round-off (its history is per env)."""
     from flexlaunch_env.env import FlexLaunchVectorEnv
 
     policy = SB3Policy.load(SHIPPED_POLICY)
@@ -210,7 +217,7 @@ def test_shipped_policy_flies_the_paper_step():
         observation, _, terminated, _, info = env.step(action)
         assert not terminated.any()
         theta_deg.append(np.degrees(info["theta_rad"]))
-    assert np.max(np.abs(np.array(theta_deg[-300:]) - 2.0)) < 0.45
+    assert np.max(np.abs(np.array(theta_deg[-300:]) - 2.0)) < 0.34
 
 
 def test_settled_errors_measure_the_limit_cycle_on_calm_train_cases():
@@ -224,7 +231,7 @@ def test_settled_errors_measure_the_limit_cycle_on_calm_train_cases():
 
     errors = settled_errors(SHIPPED_POLICY.parent, horizon_s=10.0, last_s=3.0)
     assert list(errors) == [name for name, options in matrix_cases().items() if options["turbulence"] == "none"]
-    assert 0.2 < errors["flexible+slosh(spring-mass)/gyro@21.5m/none"] < 0.45
+    assert errors["flexible+slosh(spring-mass)/gyro@21.5m/none"] == pytest.approx(0.314, abs=0.003)
     with pytest.raises(ValueError, match=r"last_s = 12 s must lie in \(0, horizon_s = 10\] s"):
         settled_errors(SHIPPED_POLICY.parent, horizon_s=10.0, last_s=12.0)
 
@@ -241,6 +248,9 @@ def test_the_precision_rule_between_configs():
     assert precise_plants(seeds, precision_deg=0.05) == 1
     with pytest.raises(ValueError, match="different plants"):
         precise_plants([{"a": 0.1}, {"b": 0.1}])
+    assert precise_plants([{"d": math.inf}, {"d": math.inf}, {"d": 0.01}]) == 0  # failures are not dropped
+    assert precise_plants([{"e": 0.15}, {"e": 0.15}, {"e": 0.2}]) == 1  # at the bound counts (PD's 0.1499)
+    assert choose_config({"stack48": (200.0, 0), "edge": (220.0, 1)}) == "edge"  # exactly 10 % behind stays in
     # the 16- and 48-frame PPO configs as measured (training/runs/README.md): 48 frames ships
     assert choose_config({"stack16": (326.0, 6), "stack48": (222.0, 0)}) == "stack48"
     assert choose_config({"stack48": (222.0, 0), "tail": (240.0, 3)}) == "tail"  # within 10 %, more precise
@@ -248,6 +258,9 @@ def test_the_precision_rule_between_configs():
     assert choose_config({"x": (230.0, 4), "y": (225.0, 4)}) == "y"
     with pytest.raises(ValueError, match="no configs"):
         choose_config({})
+    for bad in (-1.0, math.nan):
+        with pytest.raises(ValueError, match="mean scores must be numbers >= 0"):
+            choose_config({"a": (bad, 0), "b": (200.0, 1)})
 
 
 def test_benchmark_quick_writes_outputs(tmp_path):
@@ -434,8 +447,8 @@ VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {
     "ppo_log_std_2": STAIRCASES,
 }
 ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the env options alone
-# The configs shipped before the frame tail (16 and 48 frames) and SAC's frame tail: they differ
-# from today's in the history alone; every other variant was tried with 16 frames and no tail,
+# The configs shipped before the frame tail (16 and 48 frames): they differ from today's in the
+# history alone; every other variant was tried with 16 frames and no tail,
 # so it is compared with today's at that history.
 FRAME_STACK_VARIANTS, STACK_WHEN_TRIED = ("ppo_stack16", "sac_stack16", "ppo_stack48", "sac_stack48"), 16
 TODAYS_HISTORY = ("ppo_log_std_2",)  # tried on today's history: compared with today's config as it is
@@ -466,6 +479,7 @@ def test_tried_variants_still_load(path):
     network = {key for key in shipped["policy_kwargs"] if variant["policy_kwargs"].get(key) != shipped["policy_kwargs"][key]}
     assert differing <= {"reward", "normalize_reward", "hyperparams", "smoothness", "policy_kwargs", *history}
     assert len(changed) <= 1 and len(network) <= 1 and set(variant["policy_kwargs"]) == set(shipped["policy_kwargs"])
+    assert set(variant["hyperparams"]) == set(shipped["hyperparams"])  # no setting added beside the shipped ones
     assert (path.stem in FRAME_STACK_VARIANTS) == bool(differing & history)  # only those change the history
     env_only = path.stem.endswith("steps_4deg") or path.stem in ENV_ONLY
     assert bool(differing) != env_only and (differing or not same_env)  # each variant changes something
@@ -508,10 +522,11 @@ def test_revalidation_replays_a_runs_own_validation(tmp_path):
     run first flew: for a run with one evaluation (so the best model is the one evaluated), it
     gives back that evaluation's scores and failures exactly, and ``episodes_per_case`` more;
     the run's digest is its config's, and differs for the +/-4 deg steps. The history is the
-    run's own: a config of another frame stack and no tail (the shipped one's) flies the same
-    episodes to the same scores. It refuses a bad episode count and a run of another observation
-    scale. The run reads a frame tail, and SB3Policy.load brings it along: the loaded policy's
-    network reads the kept columns of the history it holds, in both its forms."""
+    run's own: a config of another frame stack and no tail flies the same episodes to the same
+    scores, and a run from before the key (no ``frame_tail`` in its metadata) is read without
+    one. It refuses a bad episode count and a run of another observation scale. The run reads
+    a frame tail, and SB3Policy.load brings it along: the loaded policy's network reads the kept
+    columns of the history it holds, in both its forms."""
     import yaml
 
     from training.select import revalidated_scores
@@ -563,6 +578,11 @@ def test_revalidation_replays_a_runs_own_validation(tmp_path):
     with pytest.raises(ValueError, match=r"holds 10 frames of 4 \(4 \+ 2 every 3\): give \(5, 40\)"):
         exact.predict(observation, np.zeros((5, 16), np.float32))
     metadata_path = tmp_path / "run" / "metadata.json"
+    untailed = {key: value for key, value in metadata.items() if key != "frame_tail"}
+    metadata_path.write_text(json.dumps({**untailed, "frame_stack": 6}))  # 6 frames, no key: the network's 24 inputs
+    block["frame_stack"], block["frame_tail"] = 2, {"frames": 2, "every": 3}  # 16 inputs: read so, it would not fly
+    other.write_text(yaml.safe_dump(document))
+    assert revalidated_scores(tmp_path / "run", other).scores.size == 24
     metadata_path.write_text(json.dumps({**metadata, "observation_scale": [1.0, 1.0, 1.0, 1.0]}))
     with pytest.raises(ValueError, match="scaled its observations by"):
         revalidated_scores(tmp_path / "run", path)

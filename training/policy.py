@@ -72,7 +72,7 @@ class SB3Policy:
             raise ValueError(f"policy file {str(path)!r} does not exist")
         metadata_path = path.parent / "metadata.json"
         if not metadata_path.is_file():
-            raise ValueError(f"{metadata_path} (frame stack and observation scale) is missing beside {path.name}")
+            raise ValueError(f"{metadata_path} (history: frame stack and tail; observation scale) is missing beside {path.name}")
         metadata = json.loads(metadata_path.read_text())
         from stable_baselines3 import PPO, SAC
 

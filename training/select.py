@@ -6,7 +6,9 @@ the train split (the train cases on seeds of their own; ``EvalCallback`` writes
 whatever the training reward (``train.VALIDATION_REWARD``: an episode's return is minus its steps
 times its score), so the best model is the one of lowest mean validation score. The run that
 ships is the one whose best validation mean return is highest; its ``best_model.zip`` is the
-shipped policy. Ties go to the lower training seed. The test split plays no part.
+shipped policy. Ties go to the lower training seed. Between configs (runs of other histories,
+say), ``choose_config`` decides first, on the revalidated mean and the precision once settled
+(``precise_plants``). The test split plays no part.
 """
 
 from __future__ import annotations
@@ -54,6 +56,14 @@ def choose(run_dirs: list[Path]) -> Path:
     lengths = {_metadata(run).get("validation_episode_steps") for run in run_dirs}
     if len(lengths) > 1:  # a return is minus the steps times the score: episodes of other lengths do not compare
         raise ValueError(f"the runs' validation episodes differ in length ({sorted(map(str, lengths))} steps)")
+    histories = {
+        json.dumps([_metadata(run)["frame_stack"], _metadata(run).get("frame_tail")], sort_keys=True) for run in run_dirs
+    }
+    if len(histories) > 1:  # runs of two configs: choose_config decides between configs, then this among one's seeds
+        raise ValueError(
+            f"the runs read different histories (frame stack, tail: {sorted(histories)}): choose among the runs of one"
+            " config; select.choose_config decides between configs"
+        )
     digests = {_metadata(run).get("validation_cases") for run in run_dirs}
     if len(digests) > 1:  # e.g. runs from before and after the train split's steps widened
         raise ValueError(

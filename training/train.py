@@ -5,7 +5,7 @@ batched SB3 adapter over the benchmark's train split (24 cases, random steps, mo
 dispersions); a separate evaluation env flies the same split on seeds of its own (the
 validation part: the test split is never seen) and keeps the best. Outputs in ``--out``: ``final_model.zip``,
 ``best_model.zip``, ``checkpoints/``, ``progress.csv`` (SB3 logger), ``evaluations.npz``,
-``metadata.json`` (command, seed, wall time, versions, frame stack, observation scale) and
+``metadata.json`` (command, seed, wall time, versions, frame stack and tail, observation scale) and
 ``learning_curve.png``.
 """
 

@@ -8,8 +8,9 @@
 # 0.48 s (frame_tail; training.policy.history_frames): 24 frames, 96 inputs. 16 frames alone
 # (variants/ppo_stack16.yaml) left a 1.4 Hz sloshing oscillation of +/-1.8 deg or more on the
 # spring-mass cases with ideal sensors; 48 (variants/ppo_stack48.yaml) damped it and
-# limit-cycled at 0.5-1.2 deg with gyros. Trained as variants/ppo_tail.yaml; chosen over 48
-# frames on validation by select.choose_config (training/runs/README.md).
+# limit-cycled at 0.5-1.2 deg with gyros. Trained as variants/ppo_tail.yaml (git history, the
+# parent of commit 4bc1090); chosen over 48 frames on validation by select.choose_config
+# (training/runs/README.md).
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)

@@ -2,8 +2,9 @@
 # Trained on the train split's cases commanded as random staircases, as PPO (ppo.yaml): a new
 # random level every 10 s (random_step_every_s). The policy sees PPO's history: the last 16
 # sensed observations and 8 older ones, 4 steps apart, back to 0.48 s (frame_tail). Trained as
-# variants/sac_tail.yaml; chosen over 48 frames (variants/sac_stack48.yaml; 16 frames:
-# variants/sac_stack16.yaml) on validation by select.choose_config (training/runs/README.md).
+# variants/sac_tail.yaml (git history, the parent of commit dae2c05); chosen over 48 frames
+# (variants/sac_stack48.yaml; 16 frames: variants/sac_stack16.yaml) on validation by
+# select.choose_config (training/runs/README.md).
 FlexLaunch-v2:
   algo: sac
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
