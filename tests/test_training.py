@@ -145,6 +145,65 @@ def test_the_frame_tail_reads_the_same_frames_in_training_and_in_the_wrapper():
     assert ended >= 2 and state.shape == (2, 4 * held)
 
 
+def test_the_error_integral_is_the_clipped_sum_of_errors_in_training_and_in_the_wrapper():
+    """Protects the error integral end to end: training's env (build_env with ``integral``)
+    appends z_k = clip(z_(k-1) + e_k dt / T, -L, L) to each frame, restarted from 0 with each
+    episode (terminal observations carry the ended episode's z), and SB3Policy.predict, fed the
+    raw observations and episode starts, gives its network those same inputs bit for bit."""
+    from flexlaunch_env.sb3 import FlexLaunchSB3VecEnv
+    from training.policy import history_frames
+    from training.train import OBSERVATION_SCALE, build_env
+
+    spec, tail, stack, seed = {"time_s": 0.05, "limit": 1.5}, {"frames": 2, "every": 3}, 2, 4
+    held, _ = history_frames(stack, tail)
+    mixture = [{"preset": "fig15", "episode_length_s": 0.3}, {"preset": "fig8", "episode_length_s": 0.2}]
+    env = build_env(mixture, 1, stack, seed, frame_tail=tail, integral=spec)
+    raw = FlexLaunchSB3VecEnv.mixture(mixture, 1, seed=seed)
+    raw.seed(seed)
+    width = 5
+    assert env.observation_space.shape == (width * (stack + 2),)
+    frames = env.venv.venv  # below VecFrameStack (whose bounds are np.repeat-ordered, not frame by frame)
+    assert frames.observation_space.shape == (width,) and frames.observation_space.high[-1] == 1.5  # z's bound: the clip
+    policy = SB3Policy(None, stack, OBSERVATION_SCALE, "integral", frame_tail=tail, error_integral=spec, dt_s=0.01)
+    read: list[np.ndarray] = []
+    policy._layers = []
+    policy._numpy_action = lambda inputs: (read.append(inputs.copy()), np.zeros((inputs.shape[0], 1)))[1]
+    observation, raw_observation = env.reset(), raw.reset()
+    _, state = policy.predict(raw_observation)
+    np.testing.assert_array_equal(read[-1], observation)
+    gain = np.float32(0.01 / 0.05)
+    z = np.clip(raw_observation[:, 0] / OBSERVATION_SCALE[0] * gain, -1.5, 1.5)
+    np.testing.assert_allclose(observation[:, -1], z, rtol=1e-6)
+    clipped = ended = 0
+    for step in range(35):
+        action = np.full((2, 1), 0.8 * np.sin(step / 3), dtype=np.float32)
+        observation, _, done, infos = env.step(action)
+        raw_observation, _, done_raw, _ = raw.step(action)
+        np.testing.assert_array_equal(done, done_raw)
+        _, state = policy.predict(raw_observation, state, done)
+        np.testing.assert_array_equal(read[-1], observation)
+        error = raw_observation[:, 0] / OBSERVATION_SCALE[0]
+        for index, info in enumerate(infos):
+            if "terminal_observation" in info:
+                last = info["terminal_observation"]
+                expected_last = np.clip(z[index] + last[-width] * gain, -1.5, 1.5)  # the ended episode's sum
+                np.testing.assert_allclose(last[-1], expected_last, rtol=1e-5, atol=1e-7)
+                ended += 1
+        z = np.clip(np.where(done, 0.0, z) + error * gain, -1.5, 1.5)
+        np.testing.assert_allclose(observation[:, -1], z, rtol=1e-5, atol=1e-7)
+        clipped += int(np.sum(np.abs(z) == 1.5))
+    assert ended >= 2 and clipped > 0 and state.shape == (2, width * held)
+    for bad, message in (
+        ({"time_s": 1.0}, "exactly the keys"),
+        ({"time_s": 0.0, "limit": 1.0}, r"error_integral.time_s must be a finite number > 0, got 0.0"),
+        ({"time_s": 1.0, "limit": float("inf")}, r"error_integral.limit must be a finite number > 0, got inf"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            SB3Policy(None, 1, OBSERVATION_SCALE, "bad", error_integral=bad, dt_s=0.01)
+    with pytest.raises(ValueError, match="needs the control period it was trained at"):
+        SB3Policy(None, 1, OBSERVATION_SCALE, "no dt", error_integral=spec)
+
+
 def test_dense_rows_is_the_product_and_does_not_depend_on_the_batch():
     """Protects training.policy._dense_rows (the benchmark's policy layers): rows @ W + b to
     float32 round-off, and each row bit for bit the same alone and in batches of any size."""
@@ -445,13 +504,17 @@ VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {
     "ppo_stack48": STAIRCASES,
     "sac_stack48": STAIRCASES,
     "ppo_log_std_2": STAIRCASES,
+    "ppo_integral": STAIRCASES,
+    "sac_integral": STAIRCASES,
 }
 ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the env options alone
 # The configs shipped before the frame tail (16 and 48 frames): they differ from today's in the
 # history alone; every other variant was tried with 16 frames and no tail,
 # so it is compared with today's at that history.
 FRAME_STACK_VARIANTS, STACK_WHEN_TRIED = ("ppo_stack16", "sac_stack16", "ppo_stack48", "sac_stack48"), 16
-TODAYS_HISTORY = ("ppo_log_std_2",)  # tried on today's history: compared with today's config as it is
+# tried on today's history: compared with today's config as it is
+TODAYS_HISTORY = ("ppo_log_std_2", "ppo_integral", "sac_integral")
+HISTORY_VARIANTS = (*FRAME_STACK_VARIANTS, "ppo_integral", "sac_integral")  # those that change what the policy reads
 
 
 @pytest.mark.parametrize("path", sorted((CONFIGS / "variants").glob("*.yaml")), ids=lambda path: path.stem)
@@ -475,12 +538,12 @@ def test_tried_variants_still_load(path):
     assert (validation_cases_digest(variant) == validation_cases_digest(shipped)) == same_env
     differing = {key for key in shipped if variant[key] != shipped[key]} - {"env_kwargs"}
     changed = {key for key in shipped["hyperparams"] if variant["hyperparams"][key] != shipped["hyperparams"][key]}
-    history = {"frame_stack", "frame_tail"}  # the history is one change: its length, or its length and tail
+    history = {"frame_stack", "frame_tail", "error_integral"}  # one change: its length, its length and tail, or an integral
     network = {key for key in shipped["policy_kwargs"] if variant["policy_kwargs"].get(key) != shipped["policy_kwargs"][key]}
     assert differing <= {"reward", "normalize_reward", "hyperparams", "smoothness", "policy_kwargs", *history}
     assert len(changed) <= 1 and len(network) <= 1 and set(variant["policy_kwargs"]) == set(shipped["policy_kwargs"])
     assert set(variant["hyperparams"]) == set(shipped["hyperparams"])  # no setting added beside the shipped ones
-    assert (path.stem in FRAME_STACK_VARIANTS) == bool(differing & history)  # only those change the history
+    assert (path.stem in HISTORY_VARIANTS) == bool(differing & history)  # only those change the history
     env_only = path.stem.endswith("steps_4deg") or path.stem in ENV_ONLY
     assert bool(differing) != env_only and (differing or not same_env)  # each variant changes something
 

@@ -15,7 +15,46 @@ from typing import Any
 import numba
 import numpy as np
 
+from flexlaunch_env.model.layout import SensedObservation
+
 FRAME_TAIL_KEYS = ("frames", "every")
+ERROR_INTEGRAL_KEYS = ("time_s", "limit")
+# What a run's policy reads besides the current observation, as its metadata records it; a key
+# absent from a run written before it takes its default (no tail, no integral).
+HISTORY_DEFAULTS: dict[str, Any] = {"frame_tail": None, "error_integral": None}
+THETA_ERROR_COLUMN = int(SensedObservation.THETA_ERROR_RAD)  # the sensed pitch error, integrated
+
+
+def history_of(metadata: dict[str, Any]) -> dict[str, Any]:
+    """A run's history settings (frame_stack, frame_tail, error_integral) from its metadata."""
+    return {
+        "frame_stack": int(metadata["frame_stack"]),
+        **{key: metadata.get(key, value) for key, value in HISTORY_DEFAULTS.items()},
+    }
+
+
+def check_error_integral(spec: Any) -> dict[str, float] | None:
+    """The config's ``error_integral``: null, or {time_s: T, limit: L}. With it the policy also
+    reads z_k = clip(z_(k-1) + e_k dt / T, -L, L), z_(-1) = 0 at each episode's start: the
+    running integral of the scaled pitch error e (error / its observation scale) over T,
+    clipped at L (anti-windup), the integral action that gives the LQG its zero steady-state
+    error. The clip keeps the input bounded, as a network needs."""
+    if spec is None:
+        return None
+    if not isinstance(spec, dict) or set(spec) != set(ERROR_INTEGRAL_KEYS):
+        raise ValueError(f"error_integral must be null or a mapping with exactly the keys {ERROR_INTEGRAL_KEYS}, got {spec!r}")
+    for key in ERROR_INTEGRAL_KEYS:
+        value = spec[key]
+        if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value) or value <= 0:
+            raise ValueError(f"error_integral.{key} must be a finite number > 0, got {value!r}")
+    return {key: float(spec[key]) for key in ERROR_INTEGRAL_KEYS}
+
+
+def integrate_error(previous: np.ndarray, scaled_error: np.ndarray, gain: float, limit: float) -> np.ndarray:
+    """One step of ``check_error_integral``'s z: clip(previous + e gain, -limit, limit), gain = dt / T,
+    in float32 (training's wrapper and ``SB3Policy`` both call this, so they agree to the bit)."""
+    step = np.asarray(scaled_error, dtype=np.float32) * np.float32(gain)
+    return np.clip(np.asarray(previous, dtype=np.float32) + step, np.float32(-limit), np.float32(limit)).astype(np.float32)
 
 
 def history_frames(frame_stack: int, frame_tail: dict[str, int] | None = None) -> tuple[int, np.ndarray | None]:
@@ -52,17 +91,38 @@ class SB3Policy:
         observation_scale: np.ndarray,
         name: str,
         frame_tail: dict[str, int] | None = None,
+        error_integral: dict[str, float] | None = None,
+        dt_s: float | None = None,
     ) -> None:
         self.model = model
         self.frame_stack, self.frame_tail = frame_stack, frame_tail  # the run's config's
         self.frames_held, kept = history_frames(frame_stack, frame_tail)
+        self.error_integral = check_error_integral(error_integral)
+        if self.error_integral is not None and (dt_s is None or not np.isfinite(dt_s) or dt_s <= 0):
+            raise ValueError(
+                f"a policy with an error integral needs the control period it was trained at (dt_s > 0), got {dt_s!r}"
+            )
+        self.dt_s = dt_s
         self.observation_scale = np.asarray(observation_scale, dtype=np.float32)
-        self._columns = history_columns(kept, self.observation_scale.size)
+        self.frame_width = self.observation_scale.size + (self.error_integral is not None)  # a frame: observation [, z]
+        self._columns = history_columns(kept, self.frame_width)
         self.name = name
         self.observes = f"the last {frame_stack} sensed observations (error, rate, command, previous action)"
         if frame_tail is not None:
             frames, every = frame_tail["frames"], frame_tail["every"]
             self.observes += f" and {frames} older ones, {every} steps apart ({self.frames_held} steps)"
+        if self.error_integral is not None:
+            self.observes += ", each with the error's running integral (clipped, anti-windup)"
+
+    def for_env(self, env: Any) -> SB3Policy:
+        """This policy for ``env``: refused where the env's control period is not the one its
+        error integral was trained at (the integral's gain per step is dt / T)."""
+        if self.error_integral is not None:
+            dt_s = float(env.unwrapped.control_settings.dt_s)
+            assert self.dt_s is not None
+            if not np.isclose(dt_s, self.dt_s, rtol=1e-12, atol=0.0):
+                raise ValueError(f"{self.name} integrates its error at dt = {self.dt_s} s; this env steps at {dt_s} s")
+        return self
 
     @classmethod
     def load(cls, path: str | Path, name: str | None = None) -> SB3Policy:
@@ -78,12 +138,15 @@ class SB3Policy:
 
         algorithms: dict[str, Any] = {"ppo": PPO, "sac": SAC}
         model = algorithms[metadata["algo"]].load(path, device="cpu")
+        history = history_of(metadata)  # keys absent in runs from before them: their defaults
         return cls(
             model,
-            int(metadata["frame_stack"]),
+            history["frame_stack"],
             np.array(metadata["observation_scale"]),
             name or f"RL ({metadata['algo'].upper()})",
-            metadata.get("frame_tail"),  # absent in runs from before the key: no tail
+            history["frame_tail"],
+            history["error_integral"],
+            metadata.get("control_dt_s"),
         )
 
     def predict(
@@ -93,11 +156,12 @@ class SB3Policy:
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Actions for observations (n, 4) or (4,); ``state`` is the history held (n, frames held * 4),
-        of which the network reads the kept frames (``history_frames``)."""
+        """Actions for observations (n, 4) or (4,); ``state`` is the history held (n, frames held *
+        frame width), of which the network reads the kept frames (``history_frames``). A frame is
+        the scaled observation, and with an error integral its z after it (``check_error_integral``)."""
         obs = np.asarray(observation, dtype=np.float32)
         batch = obs.reshape(-1, obs.shape[-1]) / self.observation_scale
-        width = batch.shape[1]
+        width = self.frame_width
         if state is None:
             state = np.zeros((batch.shape[0], width * self.frames_held), dtype=np.float32)
             starts = np.ones(batch.shape[0], dtype=bool)
@@ -113,6 +177,13 @@ class SB3Policy:
                 f"state has shape {state.shape}; this policy holds {self.frames_held} frames of {width}{tail}:"
                 f" give ({batch.shape[0]}, {width * self.frames_held}), the state its last predict returned, or None"
             )
+        if self.error_integral is not None:
+            assert self.dt_s is not None
+            previous = np.where(starts, np.float32(0.0), state[:, -1])  # the newest frame's z; 0 at a start
+            z = integrate_error(
+                previous, batch[:, THETA_ERROR_COLUMN], self.dt_s / self.error_integral["time_s"], self.error_integral["limit"]
+            )
+            batch = np.concatenate([batch, z[:, None]], axis=1, dtype=np.float32)
         state = np.concatenate([state[:, width:], batch], axis=1, dtype=np.float32)  # the oldest frame out, the newest in
         if starts.any():
             state[starts, :-width] = 0.0  # a new episode's history is zeros, as VecFrameStack's

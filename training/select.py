@@ -20,6 +20,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from training.policy import history_of
+
 
 def validation_return(run_dir: Path) -> float:
     """The best mean return over the run's validation evaluations (EvalCallback's evaluations.npz)."""
@@ -56,13 +58,11 @@ def choose(run_dirs: list[Path]) -> Path:
     lengths = {_metadata(run).get("validation_episode_steps") for run in run_dirs}
     if len(lengths) > 1:  # a return is minus the steps times the score: episodes of other lengths do not compare
         raise ValueError(f"the runs' validation episodes differ in length ({sorted(map(str, lengths))} steps)")
-    histories = {
-        json.dumps([_metadata(run)["frame_stack"], _metadata(run).get("frame_tail")], sort_keys=True) for run in run_dirs
-    }
+    histories = {json.dumps(history_of(_metadata(run)), sort_keys=True) for run in run_dirs}
     if len(histories) > 1:  # runs of two configs: choose_config decides between configs, then this among one's seeds
         raise ValueError(
-            f"the runs read different histories (frame stack, tail: {sorted(histories)}): choose among the runs of one"
-            " config; select.choose_config decides between configs"
+            f"the runs read different histories (frame stack, tail, error integral: {sorted(histories)}): choose among"
+            " the runs of one config; select.choose_config decides between configs"
         )
     digests = {_metadata(run).get("validation_cases") for run in run_dirs}
     if len(digests) > 1:  # e.g. runs from before and after the train split's steps widened
@@ -116,8 +116,8 @@ def revalidated_scores(run_dir: Path, config_path: Path | None = None, episodes_
     """The per-episode scores and failures of a run's ``best_model.zip`` on the validation part of the train
     split as it is now (``train.validation_env`` of the run's seed, under ``config_path``, by
     default the shipped config of the run's algorithm; ``episodes_per_case`` in place of its
-    ``eval_episodes_per_scenario``), read through the run's own history (its frame stack and
-    tail, from its metadata). A run's own ``evaluations.npz`` holds the split it was
+    ``eval_episodes_per_scenario``), read through the run's own history (its frame stack,
+    tail and error integral, from its metadata). A run's own ``evaluations.npz`` holds the split it was
     trained on, and its best of several evaluations, each on other episodes; this flies runs of
     either split on today's cases, a run of seed s on the episodes of seed s, so two configs'
     runs of one seed meet the same episodes: configs compare on validation, never on the test
@@ -135,7 +135,7 @@ def revalidated_scores(run_dir: Path, config_path: Path | None = None, episodes_
             raise ValueError(f"episodes per case must be a positive integer, got {episodes_per_case!r}")
         config = {**config, "eval_episodes_per_scenario": episodes_per_case}
     # the episodes are the config's, the history the run's own (it is not part of the episodes' digest)
-    config = {**config, "frame_stack": int(metadata["frame_stack"]), "frame_tail": metadata.get("frame_tail")}
+    config = {**config, **history_of(metadata)}
     recorded = np.asarray(metadata.get("observation_scale", []), dtype=float)
     if recorded.shape != train.OBSERVATION_SCALE.shape or not np.allclose(recorded, train.OBSERVATION_SCALE):
         raise ValueError(

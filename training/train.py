@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from flexlaunch_env.model.layout import SensedObservation
-from training.policy import history_columns, history_frames
+from training.policy import THETA_ERROR_COLUMN, check_error_integral, history_columns, history_frames, integrate_error
 
 ALGORITHMS = ("ppo", "sac")
 # The sensed observation (theta error, q_meas, theta_cmd, previous action) scaled to order 1.
@@ -51,7 +51,10 @@ CONFIG_KEYS = {
     "checkpoint_freq_steps",
     "smoothness",
 }
-OPTIONAL_CONFIG_KEYS: dict[str, Any] = {"frame_tail": None}  # absent from configs written before it: its default
+OPTIONAL_CONFIG_KEYS: dict[str, Any] = {
+    "frame_tail": None,
+    "error_integral": None,
+}  # absent from configs written before them: their defaults
 SMOOTHNESS_KEYS = ("temporal", "spatial", "sigma")  # CAPS's lambda_T, lambda_S and sigma (training/caps.py)
 
 
@@ -144,6 +147,7 @@ def load_config(path: Path, algo: str) -> dict[str, Any]:
     config["smoothness"] = _smoothness(config["smoothness"], algo, path)
     try:
         history_frames(config["frame_stack"], config["frame_tail"])
+        config["error_integral"] = check_error_integral(config["error_integral"])
     except ValueError as error:
         raise ValueError(f"{path}: {error}") from None
     return config
@@ -210,14 +214,66 @@ def _vec_wrappers():
     return ScaledObservation, TrainingReward
 
 
-def kept_frames(stack: Any, kept: Any) -> Any:
-    """``stack`` (a VecFrameStack) seen through the frames ``history_frames`` keeps (``kept``,
-    indices oldest first; None: all of them), terminal observations too."""
+def error_integral(venv: Any, spec: dict[str, float] | None) -> Any:
+    """``venv`` (scaled observations) with the error integral z appended to each observation
+    (``policy.check_error_integral``; terminal observations too), or ``venv`` where ``spec`` is None."""
+    if spec is None:
+        return venv
+    import gymnasium as gym
+
+    space = venv.observation_space
+    low = np.append(space.low, -spec["limit"]).astype(space.dtype)
+    high = np.append(space.high, spec["limit"]).astype(space.dtype)
+    gain = float(venv.unwrapped.control_settings.dt_s) / spec["time_s"]  # dt / T, as SB3Policy computes it
+    return _error_integral_class()(venv, gym.spaces.Box(low, high, dtype=space.dtype), gain, spec["limit"])
+
+
+@functools.cache
+def _error_integral_class() -> Any:
+    """One class for every such env (EvalCallback warns when training and eval envs' types differ)."""
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class ErrorIntegral(VecEnvWrapper):
+        """Each observation with z after it: z_k = clip(z_(k-1) + e_k gain, -limit, limit), 0 before an episode."""
+
+        def __init__(self, venv: Any, observation_space: Any, gain: float, limit: float) -> None:
+            super().__init__(venv, observation_space=observation_space)
+            self.gain, self.limit = gain, limit
+            self.z = np.zeros(venv.num_envs, dtype=np.float32)
+
+        def _with(self, observation: np.ndarray, z: np.ndarray) -> np.ndarray:
+            return np.concatenate([observation, z[..., None]], axis=-1, dtype=np.float32)
+
+        def reset(self) -> np.ndarray:
+            observation = np.asarray(self.venv.reset(), dtype=np.float32)
+            self.z = integrate_error(
+                np.zeros(len(observation), dtype=np.float32), observation[:, THETA_ERROR_COLUMN], self.gain, self.limit
+            )
+            return self._with(observation, self.z)
+
+        def step_wait(self):
+            observation, reward, done, infos = self.venv.step_wait()
+            observation = np.asarray(observation, dtype=np.float32)
+            for index, info in enumerate(infos):
+                if "terminal_observation" in info:
+                    last = np.asarray(info["terminal_observation"], dtype=np.float32)
+                    z_last = integrate_error(self.z[index], last[THETA_ERROR_COLUMN], self.gain, self.limit)
+                    info["terminal_observation"] = self._with(last, z_last)
+            previous = np.where(np.asarray(done, dtype=bool), np.float32(0.0), self.z)  # a done env has reset
+            self.z = integrate_error(previous, observation[:, THETA_ERROR_COLUMN], self.gain, self.limit)
+            return self._with(observation, self.z), reward, done, infos
+
+    return ErrorIntegral
+
+
+def kept_frames(stack: Any, kept: Any, width: int = OBSERVATION_SCALE.size) -> Any:
+    """``stack`` (a VecFrameStack of frames ``width`` wide) seen through the frames ``history_frames``
+    keeps (``kept``, indices oldest first; None: all of them), terminal observations too."""
     if kept is None:
         return stack
     import gymnasium as gym
 
-    columns = history_columns(kept, OBSERVATION_SCALE.size)
+    columns = history_columns(kept, width)
     space = stack.observation_space
     kept_space = gym.spaces.Box(space.low[columns], space.high[columns], dtype=space.dtype)
     return _kept_frames_class()(stack, kept_space, columns)
@@ -336,15 +392,17 @@ def build_env(
     normalize_reward: bool = False,
     evaluation: bool = False,
     frame_tail: dict[str, int] | None = None,
+    integral: dict[str, float] | None = None,
 ):
     """The SB3 VecEnv stack used for training and evaluation: mixture -> training reward
     (``reward``, TRAINING_REWARDS; ``gamma`` the algorithm's) -> monitor -> observation scale
-    -> frame stack (``frame_stack`` frames, or with ``frame_tail`` the frames ``history_frames``
-    keeps) [-> reward scaling]. ``normalize_reward``: SB3's VecNormalize divides the
-    reward by the running standard deviation of the discounted return (rewards only; the
-    observation scale stays the fixed OBSERVATION_SCALE, so a policy needs nothing saved beside
-    it); ``evaluation``: the stack of an evaluation env, which scores VALIDATION_REWARD, unscaled. Why: SB3's
-    PPO clips one gradient norm over actor and critic, so returns of order 10^3
+    [-> error integral (``integral``: ``policy.check_error_integral``)] -> frame stack
+    (``frame_stack`` frames, or with ``frame_tail`` the frames ``history_frames`` keeps) [-> reward
+    scaling]. ``normalize_reward``: SB3's VecNormalize divides the reward by the running
+    standard deviation of the discounted return (rewards only; the observation scale stays the
+    fixed OBSERVATION_SCALE, so a policy needs nothing saved beside it); ``evaluation``: the
+    stack of an evaluation env, which scores VALIDATION_REWARD, unscaled. Why: SB3's PPO clips
+    one gradient norm over actor and critic, so returns of order 10^3
     let the critic's gradient crowd out the actor's (seen: the "cost" reward learnt nothing)."""
     from stable_baselines3.common.vec_env import VecFrameStack, VecMonitor, VecNormalize
 
@@ -358,7 +416,8 @@ def build_env(
     # the monitor logs the unscaled training reward
     kind = VALIDATION_REWARD if evaluation else reward
     held, kept = history_frames(frame_stack, frame_tail)
-    stack: Any = kept_frames(VecFrameStack(scaled(VecMonitor(training_reward(venv, kind, gamma))), held), kept)
+    frames = error_integral(scaled(VecMonitor(training_reward(venv, kind, gamma))), check_error_integral(integral))
+    stack: Any = kept_frames(VecFrameStack(frames, held), kept, frames.observation_space.shape[0])
     if normalize_reward:  # outermost: SB3's off-policy buffer stores VecNormalize's original observations.
         # An evaluation env holds one too, unused (EvalCallback syncs the pair), so it scores raw rewards.
         stack = VecNormalize(
@@ -384,6 +443,7 @@ def validation_env(config: dict[str, Any], seed: int) -> Any:
         config["normalize_reward"],
         evaluation=True,
         frame_tail=config["frame_tail"],
+        integral=config["error_integral"],
     )
 
 
@@ -451,6 +511,7 @@ def train(
         gamma,
         config["normalize_reward"],
         frame_tail=config["frame_tail"],
+        integral=config["error_integral"],
     )
     eval_env = validation_env(config, seed)
     algorithm: Any = {"ppo": PPO, "sac": SAC}[algo]
@@ -534,6 +595,8 @@ def train(
         "wall_time_s": wall_time_s,
         "frame_stack": config["frame_stack"],
         "frame_tail": config["frame_tail"],
+        "error_integral": config["error_integral"],
+        "control_dt_s": float(env.unwrapped.control_settings.dt_s),
         "reward": config["reward"],
         "normalize_reward": bool(config["normalize_reward"]),
         "smoothness": config["smoothness"],
