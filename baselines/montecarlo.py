@@ -198,11 +198,17 @@ class Campaign:
 
     def fingerprint(self) -> str:
         """The spec's hash, the policy file's content included (a policy shipped later, or another
-        file at the same path, is another campaign)."""
+        file at the same path, is another campaign), and what its metadata.json tells it to read
+        (``policy_reads``: the same weights read through another history are another policy)."""
         identity = self.spec()
         policy = self.policy_file()
         if policy is not None and policy.is_file():
+            from training.policy import policy_reads
+
             identity["policy_sha256"] = hashlib.sha256(policy.read_bytes()).hexdigest()
+            metadata = policy.parent / "metadata.json"
+            if metadata.is_file():
+                identity["policy_reads"] = policy_reads(json.loads(metadata.read_text()))
         return hashlib.sha256(json.dumps(identity, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 

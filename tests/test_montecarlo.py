@@ -275,3 +275,22 @@ def test_a_batch_invariant_policy_acts_as_the_trained_one(key):
         alone, _ = exact.predict(observations[row : row + 1], history[row : row + 1], not_starting[:1])
         assert alone[0, 0] == actions[row, 0]
     assert state.shape == (rows, 4 * policy.frames_held)
+
+
+def test_a_policy_read_through_another_history_is_another_campaign(tmp_path):
+    """Protects --resume from mixing flights: the campaign's fingerprint covers the policy's
+    weights and what its metadata.json tells it to read (16 + 8 x 4 and 16 + 8 x 3 frames both
+    feed a 24-frame network the same zip), not only the zip."""
+    import shutil
+
+    from baselines.runner import SHIPPED_POLICY
+
+    shutil.copy(SHIPPED_POLICY, tmp_path / "best_model.zip")
+    metadata = json.loads((SHIPPED_POLICY.parent / "metadata.json").read_text())
+    (tmp_path / "metadata.json").write_text(json.dumps(metadata))
+    campaign = Campaign("rl", samples=8, horizon_s=3.0, models=8, policy=str(tmp_path / "best_model.zip"))
+    first = campaign.fingerprint()
+    (tmp_path / "metadata.json").write_text(json.dumps({**metadata, "frame_tail": {"frames": 8, "every": 3}}))
+    second = campaign.fingerprint()
+    (tmp_path / "metadata.json").write_text(json.dumps({**metadata, "wall_time_s": 1.0}))  # not read by the policy
+    assert first != second and campaign.fingerprint() == first

@@ -33,6 +33,16 @@ def history_of(metadata: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+def policy_reads(metadata: dict[str, Any]) -> dict[str, Any]:
+    """All a run's metadata tells its policy to read: the history, the observation scale and the
+    control period (``SB3Policy.load`` builds the policy from these beside the weights)."""
+    return {
+        **history_of(metadata),
+        "observation_scale": metadata["observation_scale"],
+        "control_dt_s": metadata.get("control_dt_s"),
+    }
+
+
 def check_error_integral(spec: Any) -> dict[str, float] | None:
     """The config's ``error_integral``: null, or {time_s: T, limit: L}. With it the policy also
     reads z_k = clip(z_(k-1) + e_k dt / T, -L, L), z_(-1) = 0 at each episode's start: the
