@@ -44,13 +44,15 @@ def test_training_smoke_runs_end_to_end(tmp_path, algo):
     config = load_config(CONFIGS / f"{algo}.yaml", algo)
     held, kept = history_frames(config["frame_stack"], config["frame_tail"])
     assert metadata["seed"] == 3 and metadata["frame_stack"] == config["frame_stack"]
-    assert metadata["frame_tail"] == config["frame_tail"]
+    assert metadata["frame_tail"] == config["frame_tail"] and metadata["error_integral"] == config["error_integral"]
+    assert metadata["control_dt_s"] == 0.01  # the env's control period (100 Hz), which an error integral's gain reads
     assert json.loads((tmp_path / "metadata.json").read_text())["algo"] == algo
     policy = SB3Policy.load(tmp_path / "final_model.zip")
     inputs = held if kept is None else kept.size
-    assert policy.model.observation_space.shape == (4 * inputs,)
+    width = 4 + (config["error_integral"] is not None)  # a frame: the observation [and its error integral]
+    assert policy.frame_width == width and policy.model.observation_space.shape == (width * inputs,)
     action, state = policy.predict(np.zeros((2, 4), dtype=np.float32))
-    assert action.shape == (2, 1) and state.shape == (2, 4 * held)
+    assert action.shape == (2, 1) and state.shape == (2, width * held)
 
 
 def test_the_policy_wrapper_stacks_frames_as_vecframestack():
@@ -202,6 +204,10 @@ def test_the_error_integral_is_the_clipped_sum_of_errors_in_training_and_in_the_
             SB3Policy(None, 1, OBSERVATION_SCALE, "bad", error_integral=bad, dt_s=0.01)
     with pytest.raises(ValueError, match="needs the control period it was trained at"):
         SB3Policy(None, 1, OBSERVATION_SCALE, "no dt", error_integral=spec)
+    slower = SB3Policy(None, 1, OBSERVATION_SCALE, "50 Hz", error_integral=spec, dt_s=0.02)
+    with pytest.raises(ValueError, match=r"50 Hz integrates its error at dt = 0.02 s; this env steps at 0.01 s"):
+        slower.for_env(raw)
+    assert policy.for_env(raw) is policy
 
 
 def test_dense_rows_is_the_product_and_does_not_depend_on_the_batch():
