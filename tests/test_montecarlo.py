@@ -266,7 +266,9 @@ def test_a_batch_invariant_policy_acts_as_the_trained_one(key):
     rng = np.random.default_rng(3)
     rows = 23  # more than one SIMD width, not a multiple of one
     observations = rng.normal(scale=0.05, size=(rows, 4)).astype(np.float32)
-    history = rng.normal(scale=0.5, size=(rows, 4 * policy.frames_held)).astype(np.float32)  # every input non-zero
+    history = rng.normal(scale=0.5, size=(rows, policy.frame_width * policy.frames_held)).astype(
+        np.float32
+    )  # every input non-zero
     not_starting = np.zeros(rows, dtype=bool)
     expected, _ = policy.predict(observations, history, not_starting)
     actions, state = exact.predict(observations, history, not_starting)
@@ -274,7 +276,7 @@ def test_a_batch_invariant_policy_acts_as_the_trained_one(key):
     for row in range(rows):
         alone, _ = exact.predict(observations[row : row + 1], history[row : row + 1], not_starting[:1])
         assert alone[0, 0] == actions[row, 0]
-    assert state.shape == (rows, 4 * policy.frames_held)
+    assert state.shape == (rows, policy.frame_width * policy.frames_held)
 
 
 def test_a_policy_read_through_another_history_is_another_campaign(tmp_path):

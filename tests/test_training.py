@@ -264,8 +264,9 @@ def test_config_validation(tmp_path):
 def test_shipped_policy_flies_the_paper_step():
     """The shipped policy (the run of five the validation rule ships, FlexLaunch-v2, 60 s episodes)
     holds the paper's 2 deg step with gyros and spring-mass sloshing, no turbulence, for 10 s
-    (measured: within 0.31 deg over the last 3 s, an oscillation that grows to 0.42 deg by 60 s;
-    the 48-frame policy before it 0.36, the 16-frame one 0.06), and each env of a batch gets the action it
+    (measured: within 0.130 deg over the last 3 s, still closing on the command through its error
+    integral: 0.033 deg over the last 10 of 60 s; the frame tail without the integral 0.31,
+    growing to 0.42 by 60 s; 48 frames 0.36; 16 frames 0.06), and each env of a batch gets the action it
     would get alone, to float32 round-off (its history is per env)."""
     from flexlaunch_env.env import FlexLaunchVectorEnv
 
@@ -282,21 +283,21 @@ def test_shipped_policy_flies_the_paper_step():
         observation, _, terminated, _, info = env.step(action)
         assert not terminated.any()
         theta_deg.append(np.degrees(info["theta_rad"]))
-    assert np.max(np.abs(np.array(theta_deg[-300:]) - 2.0)) < 0.34
+    assert np.max(np.abs(np.array(theta_deg[-300:]) - 2.0)) < 0.14
 
 
 def test_settled_errors_measure_the_limit_cycle_on_calm_train_cases():
     """Protects ``select.settled_errors``, the validation report that sees a limit cycle (the
     validation mean cannot): one flight per calm plant of the train split's matrix, and on the gyro
     + spring-mass plant the shipped policy's largest error at any step of the last 3 of 10 s is
-    the 0.31 deg that test_shipped_policy_flies_the_paper_step measures step by step on fig15_calm
-    (the same plant and step; the oscillation grows: 0.42 deg over the last 10 of 60 s)."""
+    the 0.130 deg that test_shipped_policy_flies_the_paper_step measures step by step on fig15_calm
+    (the same plant and step; it closes: 0.033 deg over the last 10 of 60 s)."""
     from flexlaunch_env.sim.scenarios import matrix_cases
     from training.select import settled_errors
 
     errors = settled_errors(SHIPPED_POLICY.parent, horizon_s=10.0, last_s=3.0)
     assert list(errors) == [name for name, options in matrix_cases().items() if options["turbulence"] == "none"]
-    assert errors["flexible+slosh(spring-mass)/gyro@21.5m/none"] == pytest.approx(0.314, abs=0.003)
+    assert errors["flexible+slosh(spring-mass)/gyro@21.5m/none"] == pytest.approx(0.130, abs=0.003)
     with pytest.raises(ValueError, match=r"last_s = 12 s must lie in \(0, horizon_s = 10\] s"):
         settled_errors(SHIPPED_POLICY.parent, horizon_s=10.0, last_s=12.0)
 
@@ -510,7 +511,7 @@ VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {
     "ppo_stack48": STAIRCASES,
     "sac_stack48": STAIRCASES,
     "ppo_log_std_2": STAIRCASES,
-    "ppo_integral": STAIRCASES,
+    "ppo_tail": STAIRCASES,
     "sac_integral": STAIRCASES,
 }
 ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the env options alone
@@ -519,8 +520,11 @@ ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the en
 # so it is compared with today's at that history.
 FRAME_STACK_VARIANTS, STACK_WHEN_TRIED = ("ppo_stack16", "sac_stack16", "ppo_stack48", "sac_stack48"), 16
 # tried on today's history: compared with today's config as it is
-TODAYS_HISTORY = ("ppo_log_std_2", "ppo_integral", "sac_integral")
-HISTORY_VARIANTS = (*FRAME_STACK_VARIANTS, "ppo_integral", "sac_integral")  # those that change what the policy reads
+TODAYS_HISTORY = ("ppo_log_std_2", "ppo_tail", "sac_integral")
+HISTORY_VARIANTS = (*FRAME_STACK_VARIANTS, "ppo_tail", "sac_integral")  # those that change what the policy reads
+# compared with today's config as it is, error integral and all; every other variant was tried
+# before PPO's integral (the shipped one without it)
+INTEGRAL_ERA = ("ppo_tail", "sac_integral")
 
 
 @pytest.mark.parametrize("path", sorted((CONFIGS / "variants").glob("*.yaml")), ids=lambda path: path.stem)
@@ -537,6 +541,8 @@ def test_tried_variants_still_load(path):
     variant, shipped = load_config(path, algo), load_config(CONFIGS / f"{algo}.yaml", algo)
     if path.stem not in FRAME_STACK_VARIANTS + TODAYS_HISTORY:
         shipped = {**shipped, "frame_stack": STACK_WHEN_TRIED, "frame_tail": None}
+    if path.stem not in INTEGRAL_ERA:
+        shipped = {**shipped, "error_integral": None}
     options = VARIANTS_ON_TODAYS_SPLIT.get(path.stem, {"random_step_max_deg": 4.0})
     assert variant["env_kwargs"] == {**ONE_STEP, **options}
     assert validation_episode_steps(variant) == validation_episode_steps(shipped)  # no error: its metadata can be written

@@ -5,12 +5,12 @@
 # level within +/-6 deg of zero and of the last), so a 60 s episode holds six transients, not
 # one. Validation (EvalCallback) flies the staircases too.
 # The policy sees the last 16 sensed observations and 8 older ones, 4 steps apart, back to
-# 0.48 s (frame_tail; training.policy.history_frames): 24 frames, 96 inputs. 16 frames alone
-# (variants/ppo_stack16.yaml) left a 1.4 Hz sloshing oscillation of +/-1.8 deg or more on the
-# spring-mass cases with ideal sensors; 48 (variants/ppo_stack48.yaml) damped it and
-# limit-cycled at 0.5-1.2 deg with gyros. Trained as variants/ppo_tail.yaml (git history, the
-# parent of commit 4bc1090); chosen over 48 frames on validation by select.choose_config
-# (training/runs/README.md).
+# 0.48 s (frame_tail; training.policy.history_frames), each with the running integral of the
+# pitch error (error_integral; training.policy.check_error_integral): 24 frames of 5, 120
+# inputs. Without the integral (variants/ppo_tail.yaml) the seeds settled at 0.06-0.63 deg on
+# the rigid vehicle and tracked a biased sensor worse than PD; with it 0.006-0.36. Trained as
+# variants/ppo_integral.yaml (the parent of the commit that shipped it); chosen over the frame
+# tail alone on validation by select.choose_config (training/runs/README.md).
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
@@ -20,6 +20,7 @@ FlexLaunch-v2:
   envs_per_scenario: 2
   frame_stack: 16  # the newest frames, every one
   frame_tail: {frames: 8, every: 4}  # then every 4th frame back to 48 steps (0.48 s)
+  error_integral: {time_s: 2.0, limit: 3.0}  # z += (error / 2 deg) dt / 2 s, clipped at +/-3 (12 deg s; anti-windup)
   dispersion: 1.0
   env_kwargs: {episode_length_s: 60.0, random_step_every_s: 10.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
   policy: MlpPolicy

@@ -1,11 +1,8 @@
-# The shipped ppo.yaml with the running integral of the pitch error as a fifth input of each
-# frame (training.policy.check_error_integral): z_k = clip(z_(k-1) + e_k dt / 2 s, -3, 3), e the
-# error over its 2 deg scale, restarted with each episode. The LQG's integral action gives it
-# zero steady-state error (1e-4 deg settled); the shipped PPO seeds settle at 0.06-0.63 deg
-# (select.settled_errors) and track a biased sensor worse than PD. The clip is anti-windup and
-# keeps the input bounded: a 0.5 deg error held 10 s reaches 1.25, a 6 deg step's transient of
-# about 1 s some 1.5. Decided against ppo.yaml by select.choose_config on validation, five seeds
-# (training/runs/README.md).
+# The PPO config shipped before the error integral (ppo.yaml without error_integral): the last
+# 16 sensed observations and 8 older ones, 4 steps apart, back to 0.48 s (frame_tail), on the
+# random staircases of ppo.yaml. Its five seeds (training/runs at commit 50f9415) revalidated at
+# 214 on average with no precise plant; the error integral's at 191 with six, so
+# select.choose_config chose the integral (training/runs/README.md).
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
@@ -15,7 +12,6 @@ FlexLaunch-v2:
   envs_per_scenario: 2
   frame_stack: 16  # the newest frames, every one
   frame_tail: {frames: 8, every: 4}  # then every 4th frame back to 48 steps (0.48 s)
-  error_integral: {time_s: 2.0, limit: 3.0}  # z += (error / 2 deg) dt / 2 s, clipped at +/-3 (12 deg s): ppo.yaml has none
   dispersion: 1.0
   env_kwargs: {episode_length_s: 60.0, random_step_every_s: 10.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
   policy: MlpPolicy
