@@ -512,6 +512,7 @@ VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {
     "sac_stack48": STAIRCASES,
     "ppo_log_std_2": STAIRCASES,
     "ppo_tail": STAIRCASES,
+    "ppo_integral_log_std_2": STAIRCASES,
     "sac_integral": STAIRCASES,
 }
 ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the env options alone
@@ -520,11 +521,11 @@ ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the en
 # so it is compared with today's at that history.
 FRAME_STACK_VARIANTS, STACK_WHEN_TRIED = ("ppo_stack16", "sac_stack16", "ppo_stack48", "sac_stack48"), 16
 # tried on today's history: compared with today's config as it is
-TODAYS_HISTORY = ("ppo_log_std_2", "ppo_tail", "sac_integral")
+TODAYS_HISTORY = ("ppo_log_std_2", "ppo_tail", "sac_integral", "ppo_integral_log_std_2")
 HISTORY_VARIANTS = (*FRAME_STACK_VARIANTS, "ppo_tail", "sac_integral")  # those that change what the policy reads
 # compared with today's config as it is, error integral and all; every other variant was tried
 # before PPO's integral (the shipped one without it)
-INTEGRAL_ERA = ("ppo_tail", "sac_integral")
+INTEGRAL_ERA = ("ppo_tail", "sac_integral", "ppo_integral_log_std_2")
 
 
 @pytest.mark.parametrize("path", sorted((CONFIGS / "variants").glob("*.yaml")), ids=lambda path: path.stem)
