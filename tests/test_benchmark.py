@@ -147,6 +147,13 @@ def test_the_shipped_run_is_chosen_on_validation_and_seeds_are_aggregated(tmp_pa
         choose([*runs, longer])
     with pytest.raises(ValueError, match="read different histories"):
         controllers(None, True, [*runs, longer])  # before flying anything
+    (tmp_path / "integrating").mkdir()  # the same frames with another error integral
+    integrating = _fake_run(tmp_path / "integrating", 3, 20.0)
+    metadata = json.loads((integrating / "metadata.json").read_text())
+    other = {"time_s": 4.0, "limit": 3.0} if metadata.get("error_integral") else {"time_s": 2.0, "limit": 3.0}
+    (integrating / "metadata.json").write_text(json.dumps({**metadata, "error_integral": other}))
+    with pytest.raises(ValueError, match=r"read different histories \(frame stack, tail, error integral"):
+        choose([*runs, integrating])
     (tmp_path / "narrower").mkdir()  # validated on other cases (the train split's steps were +/-4 deg)
     narrower = _fake_run(tmp_path / "narrower", 3, 20.0, cases="before")
     with pytest.raises(ValueError, match=r"validated on different cases .*\['before', 'today'\].*--revalidate"):

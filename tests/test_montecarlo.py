@@ -294,5 +294,7 @@ def test_a_policy_read_through_another_history_is_another_campaign(tmp_path):
     first = campaign.fingerprint()
     (tmp_path / "metadata.json").write_text(json.dumps({**metadata, "frame_tail": {"frames": 8, "every": 3}}))
     second = campaign.fingerprint()
+    (tmp_path / "metadata.json").write_text(json.dumps({**metadata, "error_integral": {"time_s": 9.0, "limit": 3.0}}))
+    third = campaign.fingerprint()
     (tmp_path / "metadata.json").write_text(json.dumps({**metadata, "wall_time_s": 1.0}))  # not read by the policy
-    assert first != second and campaign.fingerprint() == first
+    assert len({first, second, third}) == 3 and campaign.fingerprint() == first

@@ -202,8 +202,10 @@ def test_the_error_integral_is_the_clipped_sum_of_errors_in_training_and_in_the_
     ):
         with pytest.raises(ValueError, match=message):
             SB3Policy(None, 1, OBSERVATION_SCALE, "bad", error_integral=bad, dt_s=0.01)
-    with pytest.raises(ValueError, match="needs the control period it was trained at"):
+    with pytest.raises(ValueError, match=r"the error integral needs the control period dt_s \(> 0 s; metadata control_dt_s\)"):
         SB3Policy(None, 1, OBSERVATION_SCALE, "no dt", error_integral=spec)
+    with pytest.raises(ValueError, match=r"error_integral.time_s = 0.001 s must be at least the control period 0.01 s"):
+        SB3Policy(None, 1, OBSERVATION_SCALE, "fast", error_integral={"time_s": 0.001, "limit": 1.0}, dt_s=0.01)
     slower = SB3Policy(None, 1, OBSERVATION_SCALE, "50 Hz", error_integral=spec, dt_s=0.02)
     with pytest.raises(ValueError, match=r"50 Hz integrates its error at dt = 0.02 s; this env steps at 0.01 s"):
         slower.for_env(raw)
@@ -389,6 +391,11 @@ def test_an_interrupted_run_resumes_from_its_checkpoint(tmp_path, algo, smoothne
     assert isinstance(statistics, VecNormalize) and not statistics.norm_obs
     # counted across both parts (a fresh scale would hold only the steps since the resume; it starts at 1e-4)
     assert statistics.ret_rms.count == pytest.approx(newest[1], abs=1)
+    # another error integral reads the same observation space (time_s does not show in it): refused by name
+    document["FlexLaunch-v2"]["error_integral"] = {"time_s": 4.0, "limit": 3.0}
+    path.write_text(yaml.safe_dump(document))
+    with pytest.raises(ValueError, match=r"was trained reading .*'error_integral'.*resume it under its own config"):
+        train(algo, path, 5, out, timesteps=600, progress=False, resume=True)
 
 
 @pytest.mark.parametrize("value", ["0", "-5"])

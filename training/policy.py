@@ -22,6 +22,7 @@ ERROR_INTEGRAL_KEYS = ("time_s", "limit")
 # What a run's policy reads besides the current observation, as its metadata records it; a key
 # absent from a run written before it takes its default (no tail, no integral).
 HISTORY_DEFAULTS: dict[str, Any] = {"frame_tail": None, "error_integral": None}
+HISTORY_KEYS = ("frame_stack", *HISTORY_DEFAULTS)
 THETA_ERROR_COLUMN = int(SensedObservation.THETA_ERROR_RAD)  # the sensed pitch error, integrated
 
 
@@ -58,6 +59,16 @@ def check_error_integral(spec: Any) -> dict[str, float] | None:
         if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value) or value <= 0:
             raise ValueError(f"error_integral.{key} must be a finite number > 0, got {value!r}")
     return {key: float(spec[key]) for key in ERROR_INTEGRAL_KEYS}
+
+
+def integral_gain(dt_s: Any, spec: dict[str, float]) -> float:
+    """The integral's gain per step, dt / T, for a control period ``dt_s``; T must be at least dt
+    (a gain above 1 would integrate faster than the error is sampled; a vanishing T, inf)."""
+    if isinstance(dt_s, bool) or not isinstance(dt_s, int | float) or not np.isfinite(dt_s) or dt_s <= 0:
+        raise ValueError(f"the error integral needs the control period dt_s (> 0 s; metadata control_dt_s), got {dt_s!r}")
+    if spec["time_s"] < dt_s:
+        raise ValueError(f"error_integral.time_s = {spec['time_s']} s must be at least the control period {dt_s} s")
+    return float(dt_s) / spec["time_s"]
 
 
 def integrate_error(previous: np.ndarray, scaled_error: np.ndarray, gain: float, limit: float) -> np.ndarray:
@@ -108,10 +119,7 @@ class SB3Policy:
         self.frame_stack, self.frame_tail = frame_stack, frame_tail  # the run's config's
         self.frames_held, kept = history_frames(frame_stack, frame_tail)
         self.error_integral = check_error_integral(error_integral)
-        if self.error_integral is not None and (dt_s is None or not np.isfinite(dt_s) or dt_s <= 0):
-            raise ValueError(
-                f"a policy with an error integral needs the control period it was trained at (dt_s > 0), got {dt_s!r}"
-            )
+        self._gain = None if self.error_integral is None else integral_gain(dt_s, self.error_integral)
         self.dt_s = dt_s
         self.observation_scale = np.asarray(observation_scale, dtype=np.float32)
         self.frame_width = self.observation_scale.size + (self.error_integral is not None)  # a frame: observation [, z]
@@ -149,7 +157,7 @@ class SB3Policy:
         algorithms: dict[str, Any] = {"ppo": PPO, "sac": SAC}
         model = algorithms[metadata["algo"]].load(path, device="cpu")
         history = history_of(metadata)  # keys absent in runs from before them: their defaults
-        return cls(
+        policy = cls(
             model,
             history["frame_stack"],
             np.array(metadata["observation_scale"]),
@@ -158,6 +166,14 @@ class SB3Policy:
             history["error_integral"],
             metadata.get("control_dt_s"),
         )
+        frames_read = policy.frames_held if policy._columns is None else policy._columns.size // policy.frame_width
+        inputs = policy.frame_width * frames_read
+        if model.observation_space.shape != (inputs,):
+            raise ValueError(
+                f"{path.name} reads {model.observation_space.shape[0]} inputs; {metadata_path} describes {inputs}"
+                f" ({history}): the metadata is not this model's"
+            )
+        return policy
 
     def predict(
         self,
@@ -188,11 +204,9 @@ class SB3Policy:
                 f" give ({batch.shape[0]}, {width * self.frames_held}), the state its last predict returned, or None"
             )
         if self.error_integral is not None:
-            assert self.dt_s is not None
+            assert self._gain is not None
             previous = np.where(starts, np.float32(0.0), state[:, -1])  # the newest frame's z; 0 at a start
-            z = integrate_error(
-                previous, batch[:, THETA_ERROR_COLUMN], self.dt_s / self.error_integral["time_s"], self.error_integral["limit"]
-            )
+            z = integrate_error(previous, batch[:, THETA_ERROR_COLUMN], self._gain, self.error_integral["limit"])
             batch = np.concatenate([batch, z[:, None]], axis=1, dtype=np.float32)
         state = np.concatenate([state[:, width:], batch], axis=1, dtype=np.float32)  # the oldest frame out, the newest in
         if starts.any():

@@ -23,7 +23,15 @@ from typing import Any
 import numpy as np
 
 from flexlaunch_env.model.layout import SensedObservation
-from training.policy import THETA_ERROR_COLUMN, check_error_integral, history_columns, history_frames, integrate_error
+from training.policy import (
+    HISTORY_KEYS,
+    THETA_ERROR_COLUMN,
+    check_error_integral,
+    history_columns,
+    history_frames,
+    integral_gain,
+    integrate_error,
+)
 
 ALGORITHMS = ("ppo", "sac")
 # The sensed observation (theta error, q_meas, theta_cmd, previous action) scaled to order 1.
@@ -224,7 +232,8 @@ def error_integral(venv: Any, spec: dict[str, float] | None) -> Any:
     space = venv.observation_space
     low = np.append(space.low, -spec["limit"]).astype(space.dtype)
     high = np.append(space.high, spec["limit"]).astype(space.dtype)
-    gain = float(venv.unwrapped.control_settings.dt_s) / spec["time_s"]  # dt / T, as SB3Policy computes it
+    dt_s = float(venv.unwrapped.control_settings.dt_s)
+    gain = integral_gain(dt_s, spec)  # dt / T, as SB3Policy computes it
     return _error_integral_class()(venv, gym.spaces.Box(low, high, dtype=space.dtype), gain, spec["limit"])
 
 
@@ -266,7 +275,7 @@ def _error_integral_class() -> Any:
     return ErrorIntegral
 
 
-def kept_frames(stack: Any, kept: Any, width: int = OBSERVATION_SCALE.size) -> Any:
+def kept_frames(stack: Any, kept: Any, width: int) -> Any:
     """``stack`` (a VecFrameStack of frames ``width`` wide) seen through the frames ``history_frames``
     keeps (``kept``, indices oldest first; None: all of them), terminal observations too."""
     if kept is None:
@@ -448,6 +457,7 @@ def validation_env(config: dict[str, Any], seed: int) -> Any:
 
 
 CHECKPOINT_PREFIX = "rl_model"  # CheckpointCallback's: checkpoints/rl_model_<steps>_steps.zip
+READS_FILE = "history.json"  # beside the checkpoints: the history and control period the run reads
 
 
 def latest_checkpoint(out_dir: Path) -> tuple[Path, int] | None:
@@ -523,6 +533,20 @@ def train(
     checkpoint = latest_checkpoint(out_dir) if resume else None
     if resume and checkpoint is None:
         raise ValueError(f"nothing to resume in {out_dir}: no {CHECKPOINT_PREFIX}_<steps>_steps.zip in its checkpoints/")
+    # what the policy reads, kept beside the checkpoints from the start: a resume under another
+    # history (time_s or the control period do not show in the observation space) is refused
+    reads = {key: config[key] for key in HISTORY_KEYS} | {"control_dt_s": float(env.unwrapped.control_settings.dt_s)}
+    reads_path = out_dir / "checkpoints" / READS_FILE
+    if checkpoint is not None and reads_path.is_file():  # runs from before the file: no record to check
+        recorded = json.loads(reads_path.read_text())
+        if recorded != reads:
+            raise ValueError(
+                f"{out_dir} was trained reading {recorded} ({reads_path}); this config reads {reads}:"
+                " resume it under its own config"
+            )
+    elif checkpoint is None:
+        reads_path.parent.mkdir(parents=True, exist_ok=True)
+        reads_path.write_text(json.dumps(reads, indent=2) + "\n")
     if checkpoint is not None:
         model = algorithm.load(checkpoint[0], env=env, device="cpu", **extra)
         buffer = checkpoint[0].parent / f"{CHECKPOINT_PREFIX}_replay_buffer_{checkpoint[1]}_steps.pkl"
