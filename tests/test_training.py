@@ -647,22 +647,23 @@ def test_revalidation_replays_a_runs_own_validation(tmp_path):
     from training.policy import history_columns, history_frames
 
     held, kept = history_frames(4, {"frames": 2, "every": 3})
-    columns = history_columns(kept, 4)
     exact = SB3Policy.load(tmp_path / "run" / "best_model.zip")
-    assert (exact.frame_stack, exact.frame_tail, exact.frames_held) == (4, {"frames": 2, "every": 3}, 10)
+    width = exact.frame_width  # 5: the shipped config's error integral rides in each frame
+    columns = history_columns(kept, width)
+    assert (exact.frame_stack, exact.frame_tail, exact.frames_held, width) == (4, {"frames": 2, "every": 3}, 10, 5)
     observation = np.random.default_rng(3).normal(scale=0.02, size=(5, 4)).astype(np.float32)
     for policy in (exact, exact.batch_invariant()):
         action, state = policy.predict(observation)
         _, state = policy.predict(observation, state)
         action, state = policy.predict(observation * 2, state)
-        assert state.shape == (5, 4 * held)
+        assert state.shape == (5, width * held)
         expected, _ = exact.model.predict(state[:, columns], deterministic=True)
         np.testing.assert_allclose(action, expected, atol=1e-6)
-    with pytest.raises(ValueError, match=r"holds 10 frames of 4 \(4 \+ 2 every 3\): give \(5, 40\)"):
+    with pytest.raises(ValueError, match=r"holds 10 frames of 5 \(4 \+ 2 every 3\): give \(5, 50\)"):
         exact.predict(observation, np.zeros((5, 16), np.float32))
     metadata_path = tmp_path / "run" / "metadata.json"
     untailed = {key: value for key, value in metadata.items() if key != "frame_tail"}
-    metadata_path.write_text(json.dumps({**untailed, "frame_stack": 6}))  # 6 frames, no key: the network's 24 inputs
+    metadata_path.write_text(json.dumps({**untailed, "frame_stack": 6}))  # 6 frames, no key: the network's 30 inputs
     block["frame_stack"], block["frame_tail"] = 2, {"frames": 2, "every": 3}  # 16 inputs: read so, it would not fly
     other.write_text(yaml.safe_dump(document))
     assert revalidated_scores(tmp_path / "run", other).scores.size == 24

@@ -8,8 +8,9 @@
 # 0.48 s (frame_tail; training.policy.history_frames), each with the running integral of the
 # pitch error (error_integral; training.policy.check_error_integral): 24 frames of 5, 120
 # inputs. Without the integral (variants/ppo_tail.yaml) the seeds settled at 0.06-0.63 deg on
-# the rigid vehicle and tracked a biased sensor worse than PD; with it 0.006-0.36. Trained as
-# variants/ppo_integral.yaml (the parent of the commit that shipped it); chosen over the frame
+# the rigid vehicle and tracked a 0.5 deg angle bias at 0.640 deg RMS; with it 0.006-0.36 and
+# 0.579, still above PD's 0.527. Trained as variants/ppo_integral.yaml (git history: the parent
+# of the commit that shipped it); chosen over the frame
 # tail alone on validation by select.choose_config (training/runs/README.md).
 FlexLaunch-v2:
   algo: ppo

@@ -1,4 +1,5 @@
-# A pilot (two seeds, validation only): the shipped ppo.yaml with PPO's initial action noise
+# A pilot (two seeds, validation only): the then shipped ppo.yaml (the frame tail, today
+# variants/ppo_tail.yaml) with PPO's initial action noise
 # halved in log (log_std_init -2: standard deviation 0.14 of full deflection, against 0.37),
 # against the limit cycles of 0.1-0.6 deg the shipped seeds keep once settled
 # (select.settled_errors). training/runs/README.md records what it measured.
