@@ -670,6 +670,9 @@ def test_revalidation_replays_a_runs_own_validation(tmp_path):
     metadata_path.write_text(json.dumps({**metadata, "observation_scale": [1.0, 1.0, 1.0, 1.0]}))
     with pytest.raises(ValueError, match="scaled its observations by"):
         revalidated_scores(tmp_path / "run", path)
+    metadata_path.write_text(json.dumps({**metadata, "control_dt_s": 0.02}))  # its integral trained at 50 Hz
+    with pytest.raises(ValueError, match=r"integrates its error at dt = 0.02 s; this env steps at 0.01 s"):
+        revalidated_scores(tmp_path / "run", path)
 
 
 def test_select_command_refuses_episodes_without_revalidate(capsys):

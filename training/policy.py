@@ -71,6 +71,13 @@ def integral_gain(dt_s: Any, spec: dict[str, float]) -> float:
     return float(dt_s) / spec["time_s"]
 
 
+def check_control_period(name: str, spec: dict[str, float] | None, trained_dt_s: Any, dt_s: float) -> None:
+    """Refuse to fly ``name``, whose error integral (``spec``; None: none, nothing to check) was
+    trained at ``trained_dt_s``, at another control period ``dt_s`` (its gain per step is dt / T)."""
+    if spec is not None and not (trained_dt_s is not None and np.isclose(dt_s, trained_dt_s, rtol=1e-12, atol=0.0)):
+        raise ValueError(f"{name} integrates its error at dt = {trained_dt_s} s; this env steps at {dt_s} s")
+
+
 def integrate_error(previous: np.ndarray, scaled_error: np.ndarray, gain: float, limit: float) -> np.ndarray:
     """One step of ``check_error_integral``'s z: clip(previous + e gain, -limit, limit), gain = dt / T,
     in float32 (training's wrapper and ``SB3Policy`` both call this, so they agree to the bit)."""
@@ -135,11 +142,7 @@ class SB3Policy:
     def for_env(self, env: Any) -> SB3Policy:
         """This policy for ``env``: refused where the env's control period is not the one its
         error integral was trained at (the integral's gain per step is dt / T)."""
-        if self.error_integral is not None:
-            dt_s = float(env.unwrapped.control_settings.dt_s)
-            assert self.dt_s is not None
-            if not np.isclose(dt_s, self.dt_s, rtol=1e-12, atol=0.0):
-                raise ValueError(f"{self.name} integrates its error at dt = {self.dt_s} s; this env steps at {dt_s} s")
+        check_control_period(self.name, self.error_integral, self.dt_s, float(env.unwrapped.control_settings.dt_s))
         return self
 
     @classmethod

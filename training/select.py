@@ -20,7 +20,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from training.policy import history_of
+from training.policy import check_control_period, history_of
 
 
 def validation_return(run_dir: Path) -> float:
@@ -143,6 +143,8 @@ def revalidated_scores(run_dir: Path, config_path: Path | None = None, episodes_
             f" {train.OBSERVATION_SCALE.tolist()}: its policy would read other inputs"
         )
     env = train.validation_env(config, int(metadata["seed"]))
+    dt_s = float(env.unwrapped.control_settings.dt_s)  # the validation episodes' control period
+    check_control_period(str(run_dir), config["error_integral"], metadata.get("control_dt_s"), dt_s)
     algorithm: Any = {"ppo": PPO, "sac": SAC}[algo]
     model = algorithm.load(Path(run_dir) / "best_model.zip", device="cpu")
     episodes = env.num_envs

@@ -535,7 +535,8 @@ def train(
         raise ValueError(f"nothing to resume in {out_dir}: no {CHECKPOINT_PREFIX}_<steps>_steps.zip in its checkpoints/")
     # what the policy reads, kept beside the checkpoints from the start: a resume under another
     # history (time_s or the control period do not show in the observation space) is refused
-    reads = {key: config[key] for key in HISTORY_KEYS} | {"control_dt_s": float(env.unwrapped.control_settings.dt_s)}
+    control_dt_s = float(env.unwrapped.control_settings.dt_s)
+    reads = {key: config[key] for key in HISTORY_KEYS} | {"control_dt_s": control_dt_s}
     reads_path = out_dir / "checkpoints" / READS_FILE
     if checkpoint is not None and reads_path.is_file():  # runs from before the file: no record to check
         recorded = json.loads(reads_path.read_text())
@@ -620,7 +621,7 @@ def train(
         "frame_stack": config["frame_stack"],
         "frame_tail": config["frame_tail"],
         "error_integral": config["error_integral"],
-        "control_dt_s": float(env.unwrapped.control_settings.dt_s),
+        "control_dt_s": control_dt_s,
         "reward": config["reward"],
         "normalize_reward": bool(config["normalize_reward"]),
         "smoothness": config["smoothness"],
