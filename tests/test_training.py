@@ -55,6 +55,30 @@ def test_training_smoke_runs_end_to_end(tmp_path, algo):
     assert action.shape == (2, 1) and state.shape == (2, width * held)
 
 
+def test_a_gsde_run_trains_and_its_policy_acts_as_sb3s(tmp_path):
+    """Protects the gSDE variant (variants/ppo_integral_gsde.yaml; SB3's use_sde): it trains
+    through ``train``, and its loaded policy's deterministic action, in both of SB3Policy's forms,
+    is SB3's (the state-dependent noise's mean is the action net's output, as without gSDE)."""
+    import yaml
+
+    document = yaml.safe_load((CONFIGS / "variants" / "ppo_integral_gsde.yaml").read_text())
+    block = document["FlexLaunch-v2"]
+    assert block["hyperparams"]["use_sde"] is True
+    block["hyperparams"].update(TINY["ppo"])
+    block["envs_per_scenario"] = 1
+    path = tmp_path / "gsde_tiny.yaml"
+    path.write_text(yaml.safe_dump(document))
+    train("ppo", path, 1, tmp_path, timesteps=400, progress=False)
+    policy = SB3Policy.load(tmp_path / "final_model.zip")
+    assert type(policy.model.policy.action_dist).__name__ == "StateDependentNoiseDistribution"
+    observation = np.random.default_rng(5).normal(scale=0.02, size=(6, 4)).astype(np.float32)
+    for form in (policy, policy.batch_invariant()):
+        _, state = form.predict(observation)
+        action, state = form.predict(observation * 3, state)
+        expected, _ = policy.model.predict(state[:, policy._columns], deterministic=True)
+        np.testing.assert_allclose(action, expected, atol=1e-6)
+
+
 def test_the_policy_wrapper_stacks_frames_as_vecframestack():
     """Protects SB3Policy.predict's frame stack: the history it feeds the network equals SB3's
     VecFrameStack's (StackedObservations), new episodes (zeros before their first frame) included."""
@@ -521,6 +545,7 @@ VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {
     "ppo_tail": STAIRCASES,
     "ppo_integral_log_std_2": STAIRCASES,
     "sac_integral": STAIRCASES,
+    "ppo_integral_gsde": STAIRCASES,
 }
 ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the env options alone
 # The configs shipped before the frame tail (16 and 48 frames): they differ from today's in the
@@ -528,11 +553,14 @@ ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the en
 # so it is compared with today's at that history.
 FRAME_STACK_VARIANTS, STACK_WHEN_TRIED = ("ppo_stack16", "sac_stack16", "ppo_stack48", "sac_stack48"), 16
 # tried on today's history: compared with today's config as it is
-TODAYS_HISTORY = ("ppo_log_std_2", "ppo_tail", "sac_integral", "ppo_integral_log_std_2")
+TODAYS_HISTORY = ("ppo_log_std_2", "ppo_tail", "sac_integral", "ppo_integral_log_std_2", "ppo_integral_gsde")
 HISTORY_VARIANTS = (*FRAME_STACK_VARIANTS, "ppo_tail", "sac_integral")  # those that change what the policy reads
 # compared with today's config as it is, error integral and all; every other variant was tried
 # before PPO's integral (the shipped one without it)
-INTEGRAL_ERA = ("ppo_tail", "sac_integral", "ppo_integral_log_std_2")
+INTEGRAL_ERA = ("ppo_tail", "sac_integral", "ppo_integral_log_std_2", "ppo_integral_gsde")
+# gSDE exploration (SB3's use_sde, its resampling period and the noise's initial log std): one
+# change of three settings, the two hyperparameters it adds and the policy setting it rescales
+GSDE = {"ppo_integral_gsde": ({"use_sde", "sde_sample_freq"}, "log_std_init")}
 
 
 @pytest.mark.parametrize("path", sorted((CONFIGS / "variants").glob("*.yaml")), ids=lambda path: path.stem)
@@ -540,7 +568,7 @@ def test_tried_variants_still_load(path):
     """Each variant config recorded in training/configs/variants loads as it is (so the
     README's commands that retrain it still run) and differs from its shipped config in the
     training reward, its scaling, the CAPS smoothness, the history, one hyperparameter or one
-    policy setting, and in the env
+    policy setting (gSDE: its two hyperparameters and the noise's initial log std), and in the env
     options of when it was tried (one step per episode of up to +/-4 deg before the split
     widened, so retraining it reproduces what the README records; today's steps with the
     options of VARIANTS_ON_TODAYS_SPLIT), nothing else; a ``steps_4deg`` variant, and those of
@@ -561,8 +589,13 @@ def test_tried_variants_still_load(path):
     history = {"frame_stack", "frame_tail", "error_integral"}  # one change: its length, its length and tail, or an integral
     network = {key for key in shipped["policy_kwargs"] if variant["policy_kwargs"].get(key) != shipped["policy_kwargs"][key]}
     assert differing <= {"reward", "normalize_reward", "hyperparams", "smoothness", "policy_kwargs", *history}
+    added = set(variant["hyperparams"]) - set(shipped["hyperparams"])
+    if path.stem in GSDE:  # the exploration's three settings, nothing else
+        assert (added, network, changed) == (GSDE[path.stem][0], {GSDE[path.stem][1]}, set())
+        assert variant["hyperparams"]["use_sde"] is True
     assert len(changed) <= 1 and len(network) <= 1 and set(variant["policy_kwargs"]) == set(shipped["policy_kwargs"])
-    assert set(variant["hyperparams"]) == set(shipped["hyperparams"])  # no setting added beside the shipped ones
+    assert set(variant["hyperparams"]) - added == set(shipped["hyperparams"])
+    assert not added or path.stem in GSDE  # no setting added beside the shipped ones, but gSDE's
     assert (path.stem in HISTORY_VARIANTS) == bool(differing & history)  # only those change the history
     env_only = path.stem.endswith("steps_4deg") or path.stem in ENV_ONLY
     assert bool(differing) != env_only and (differing or not same_env)  # each variant changes something
