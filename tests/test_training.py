@@ -546,6 +546,7 @@ VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {
     "ppo_integral_log_std_2": STAIRCASES,
     "sac_integral": STAIRCASES,
     "ppo_integral_gsde": STAIRCASES,
+    "ppo_integral_gsde4": STAIRCASES,
 }
 ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the env options alone
 # The configs shipped before the frame tail (16 and 48 frames): they differ from today's in the
@@ -553,14 +554,21 @@ ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the en
 # so it is compared with today's at that history.
 FRAME_STACK_VARIANTS, STACK_WHEN_TRIED = ("ppo_stack16", "sac_stack16", "ppo_stack48", "sac_stack48"), 16
 # tried on today's history: compared with today's config as it is
-TODAYS_HISTORY = ("ppo_log_std_2", "ppo_tail", "sac_integral", "ppo_integral_log_std_2", "ppo_integral_gsde")
+TODAYS_HISTORY = (
+    "ppo_log_std_2",
+    "ppo_tail",
+    "sac_integral",
+    "ppo_integral_log_std_2",
+    "ppo_integral_gsde",
+    "ppo_integral_gsde4",
+)
 HISTORY_VARIANTS = (*FRAME_STACK_VARIANTS, "ppo_tail", "sac_integral")  # those that change what the policy reads
 # compared with today's config as it is, error integral and all; every other variant was tried
 # before PPO's integral (the shipped one without it)
-INTEGRAL_ERA = ("ppo_tail", "sac_integral", "ppo_integral_log_std_2", "ppo_integral_gsde")
+INTEGRAL_ERA = ("ppo_tail", "sac_integral", "ppo_integral_log_std_2", "ppo_integral_gsde", "ppo_integral_gsde4")
 # gSDE exploration (SB3's use_sde, its resampling period and the noise's initial log std): one
 # change of three settings, the two hyperparameters it adds and the policy setting it rescales
-GSDE = {"ppo_integral_gsde": ({"use_sde", "sde_sample_freq"}, "log_std_init")}
+GSDE = {name: ({"use_sde", "sde_sample_freq"}, "log_std_init") for name in ("ppo_integral_gsde", "ppo_integral_gsde4")}
 
 
 @pytest.mark.parametrize("path", sorted((CONFIGS / "variants").glob("*.yaml")), ids=lambda path: path.stem)

@@ -11,6 +11,12 @@
 # of 0.40 of full deflection on the training cases, against ppo.yaml's 0.37 (exp(-1)), so
 # the noise's size stays and only its structure changes.
 # The rule, fixed before its runs: select.choose_config against ppo.yaml's five seeds on validation.
+# Measured: it never learnt to fly. Seeds 0 and 1 (6M steps, 9 min each) kept training episodes
+# of 130-320 steps (1.3-3.2 s) throughout, against plain PPO's 2000 at 1.2M, and a best validation
+# score of 853 and 858 (ppo.yaml's seeds: 91-200). One noise draw per env and rollout is 48
+# independent explorations per update, against 12288 for white noise, and a noise that holds for
+# 2.56 s acts on the vehicle as a feedback error it cannot average out. Not decided (two seeds,
+# stopped); variants/ppo_integral_gsde4.yaml resamples every 4 steps (training/runs/README.md).
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
