@@ -547,6 +547,7 @@ VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {
     "sac_integral": STAIRCASES,
     "ppo_integral_gsde": STAIRCASES,
     "ppo_integral_gsde4": STAIRCASES,
+    "ppo_integral_tail2s": STAIRCASES,
 }
 ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the env options alone
 # The configs shipped before the frame tail (16 and 48 frames): they differ from today's in the
@@ -561,11 +562,24 @@ TODAYS_HISTORY = (
     "ppo_integral_log_std_2",
     "ppo_integral_gsde",
     "ppo_integral_gsde4",
+    "ppo_integral_tail2s",
 )
-HISTORY_VARIANTS = (*FRAME_STACK_VARIANTS, "ppo_tail", "sac_integral")  # those that change what the policy reads
+HISTORY_VARIANTS = (
+    *FRAME_STACK_VARIANTS,
+    "ppo_tail",
+    "sac_integral",
+    "ppo_integral_tail2s",
+)  # those that change what the policy reads
 # compared with today's config as it is, error integral and all; every other variant was tried
 # before PPO's integral (the shipped one without it)
-INTEGRAL_ERA = ("ppo_tail", "sac_integral", "ppo_integral_log_std_2", "ppo_integral_gsde", "ppo_integral_gsde4")
+INTEGRAL_ERA = (
+    "ppo_tail",
+    "sac_integral",
+    "ppo_integral_log_std_2",
+    "ppo_integral_gsde",
+    "ppo_integral_gsde4",
+    "ppo_integral_tail2s",
+)
 # gSDE exploration (SB3's use_sde, its resampling period and the noise's initial log std): one
 # change of three settings, the two hyperparameters it adds and the policy setting it rescales
 GSDE = {name: ({"use_sde", "sde_sample_freq"}, "log_std_init") for name in ("ppo_integral_gsde", "ppo_integral_gsde4")}
