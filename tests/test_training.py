@@ -317,15 +317,37 @@ def test_settled_errors_measure_the_limit_cycle_on_calm_train_cases():
     validation mean cannot): one flight per calm plant of the train split's matrix, and on the gyro
     + spring-mass plant the shipped policy's largest error at any step of the last 3 of 10 s is
     the 0.130 deg that test_shipped_policy_flies_the_paper_step measures step by step on fig15_calm
-    (the same plant and step; it closes: 0.033 deg over the last 10 of 60 s)."""
+    (the same plant and step; it closes: 0.033 deg over the last 10 of 60 s). ``settled_motion``
+    gives the same errors and names the cycle's frequency and actuator moment."""
     from flexlaunch_env.sim.scenarios import matrix_cases
-    from training.select import settled_errors
+    from training.select import settled_errors, settled_motion
 
     errors = settled_errors(SHIPPED_POLICY.parent, horizon_s=10.0, last_s=3.0)
     assert list(errors) == [name for name, options in matrix_cases().items() if options["turbulence"] == "none"]
     assert errors["flexible+slosh(spring-mass)/gyro@21.5m/none"] == pytest.approx(0.130, abs=0.003)
+    # the motion report: the same errors, and the cycle the shipped policy holds on the paper's
+    # sloshing with gyros (0.9 Hz over the last 10 of 60 s; resolved to 1/3 Hz here), 1.1 kN m RMS
+    motion = settled_motion(SHIPPED_POLICY.parent, horizon_s=10.0, last_s=3.0)
+    assert {name: item.error_deg for name, item in motion.items()} == errors
+    cycling = motion["flexible+slosh(paper)/gyro@21.5m/none"]
+    assert 2.0 / 3.0 <= cycling.cycle_hz <= 4.0 / 3.0 and cycling.moment_rms_kn_m == pytest.approx(1.12, abs=0.05)
+    assert cycling.describe().endswith("Hz, 1.1 kN m") and motion["rigid/ideal/none"].describe() == "0.0776 deg"
     with pytest.raises(ValueError, match=r"last_s = 12 s must lie in \(0, horizon_s = 10\] s"):
         settled_errors(SHIPPED_POLICY.parent, horizon_s=10.0, last_s=12.0)
+
+
+def test_the_dominant_frequency_is_the_periodogram_peak():
+    """Protects ``select.dominant_frequency_hz``, which names a settled loop's limit cycle: a 2.4 Hz
+    sine on an offset, sampled at 10 Hz for 10 s, reads 2.4 Hz (not the offset's 0 Hz, not a
+    harmonic), beside a smaller 0.9 Hz one; too few samples are refused."""
+    from training.select import SettledMotion, dominant_frequency_hz
+
+    time_s = np.arange(100) * 0.1
+    samples = 0.3 + 0.2 * np.sin(2 * np.pi * 2.4 * time_s) + 0.05 * np.sin(2 * np.pi * 0.9 * time_s)
+    assert dominant_frequency_hz(samples, 0.1) == pytest.approx(2.4)
+    with pytest.raises(ValueError, match="at least 4 samples in one row"):
+        dominant_frequency_hz(samples[:3], 0.1)
+    assert SettledMotion(math.inf, math.nan, math.nan).describe() == "failed"
 
 
 def test_the_precision_rule_between_configs():

@@ -95,15 +95,18 @@ def runs_table(run_dirs: list[Path]) -> str:
 
 
 def settled_table(run_dirs: list[Path]) -> str:
-    """A markdown table of ``settled_errors`` per run (deg), one column per calm train case."""
-    rows = {run: settled_errors(run) for run in run_dirs}
+    """A markdown table of ``settled_motion`` per run, one column per calm train case: the settled
+    error (deg), and where the loop still moves, the limit cycle's frequency and the actuator
+    moment's RMS ("0.35 deg, 0.9 Hz, 0.27 kN m"); "failed" where it did not hold."""
+    rows = {run: settled_motion(run) for run in run_dirs}
     cases = list(next(iter(rows.values())))
     lines = [
         f"| run | seed | {' | '.join(cases)} |",
         "|---|---:|" + "---:|" * len(cases),
     ]
-    for run, errors in rows.items():
-        lines.append(f"| {run} | {training_seed(run)} | {' | '.join(f'{errors[case]:.3g}' for case in cases)} |")
+    for run, motions in rows.items():
+        cells = [motion.describe() for motion in (motions[case] for case in cases)]
+        lines.append(f"| {run} | {training_seed(run)} | {' | '.join(cells)} |")
     return "\n".join(lines)
 
 
@@ -189,6 +192,47 @@ def choose_config(candidates: dict[str, tuple[float, int]], slack: float = MEAN_
     return min(near, key=lambda name: (-near[name][1], near[name][0]))
 
 
+class SettledMotion(NamedTuple):
+    """How a loop flies once settled (``controller_settled_motion``): the largest pitch error (deg;
+    inf if it failed), the dominant frequency of the pitch error's motion (Hz; the periodogram's
+    peak, mean removed; nan if it failed) and the actuator moment's RMS (kN m, nan if it failed)."""
+
+    error_deg: float
+    cycle_hz: float
+    moment_rms_kn_m: float
+
+    def describe(self) -> str:
+        if not math.isfinite(self.error_deg):
+            return "failed"
+        if self.moment_rms_kn_m < CYCLE_MOMENT_KN_M:
+            return f"{self.error_deg:.3g} deg"
+        return f"{self.error_deg:.3g} deg, {self.cycle_hz:.2g} Hz, {self.moment_rms_kn_m:.2g} kN m"
+
+
+# Below this actuator-moment RMS the settled loop is called still (no cycle named): 1/10 of the
+# 0.5 deg step's peak moment under PD (2.48 kN m, docs/benchmark.md).
+CYCLE_MOMENT_KN_M = 0.25
+
+
+def dominant_frequency_hz(samples: np.ndarray, dt_s: float) -> float:
+    """The frequency (Hz) of the largest periodogram bin of ``samples`` (mean removed, the 0 Hz bin
+    left out), spaced ``dt_s`` apart; resolution 1 / (n dt_s)."""
+    values = np.asarray(samples, dtype=float)
+    if values.ndim != 1 or values.size < 4:
+        raise ValueError(f"a dominant frequency needs at least 4 samples in one row, got shape {values.shape}")
+    power = np.abs(np.fft.rfft(values - values.mean())) ** 2
+    return float(np.fft.rfftfreq(values.size, dt_s)[1 + int(np.argmax(power[1:]))])
+
+
+def settled_motion(
+    run_dir: Path, horizon_s: float = SETTLED_HORIZON_S, last_s: float = SETTLED_LAST_S
+) -> dict[str, SettledMotion]:
+    """``controller_settled_motion`` of a run's best model."""
+    from training.policy import SB3Policy
+
+    return controller_settled_motion(SB3Policy.load(Path(run_dir) / "best_model.zip").batch_invariant(), horizon_s, last_s)
+
+
 def settled_errors(run_dir: Path, horizon_s: float = SETTLED_HORIZON_S, last_s: float = SETTLED_LAST_S) -> dict[str, float]:
     """Precision once settled, which the validation mean cannot see (a failed episode's 900 per
     unflown step swamps a limit cycle): per calm plant of the train split's matrix (no
@@ -196,9 +240,7 @@ def settled_errors(run_dir: Path, horizon_s: float = SETTLED_HORIZON_S, last_s: 
     flight each), the largest pitch error (deg) of the run's best model at any step of the last
     ``last_s`` of ``horizon_s`` (the trace's per-window extremes), inf if it failed. The train
     split's plants only: this is validation, the test split plays no part."""
-    from training.policy import SB3Policy
-
-    return controller_settled_errors(SB3Policy.load(Path(run_dir) / "best_model.zip").batch_invariant(), horizon_s, last_s)
+    return {name: motion.error_deg for name, motion in settled_motion(run_dir, horizon_s, last_s).items()}
 
 
 def controller_settled_errors(
@@ -206,27 +248,43 @@ def controller_settled_errors(
 ) -> dict[str, float]:
     """``settled_errors`` of any controller (a classical law too: the reference the precision
     rule, ``PRECISION_DEG``, compares with)."""
+    return {name: motion.error_deg for name, motion in controller_settled_motion(controller, horizon_s, last_s).items()}
+
+
+def controller_settled_motion(
+    controller: Any, horizon_s: float = SETTLED_HORIZON_S, last_s: float = SETTLED_LAST_S
+) -> dict[str, SettledMotion]:
+    """``SettledMotion`` of any controller over the last ``last_s`` of ``horizon_s``, per calm plant
+    of the train split's matrix (``settled_errors``' flights). The frequency and the RMS read the
+    trace's samples (one every TRACE_EVERY steps: 10 Hz, so cycles up to 5 Hz, resolved to
+    1 / last_s); the error reads every step's extremes."""
     from baselines.benchmark import TRACE_EVERY, run_episodes  # the benchmark's flight loop (lazy: baselines imports this)
     from flexlaunch_env.sim.scenarios import matrix_cases
 
     if not 0.0 < last_s <= horizon_s:
         raise ValueError(f"last_s = {last_s:g} s must lie in (0, horizon_s = {horizon_s:g}] s")
-    errors: dict[str, float] = {}
+    motions: dict[str, SettledMotion] = {}
     for name, options in matrix_cases().items():
         if options["turbulence"] != "none":
             continue
         batch = run_episodes(controller, options, 1, 0, horizon_s, linear=False)
         if not batch.success[0]:
-            errors[name] = math.inf
+            motions[name] = SettledMotion(math.inf, math.nan, math.nan)
             continue
         trace = batch.trace
-        window = np.asarray(trace["time_s"]).ravel() > horizon_s - last_s  # trace windows ending in the last last_s
+        time_s = np.asarray(trace["time_s"]).ravel()
+        window = time_s > horizon_s - last_s  # trace windows ending in the last last_s
         if not window.any():
             raise ValueError(f"last_s = {last_s:g} s holds no trace window (one every {TRACE_EVERY} steps): give a longer one")
         command_deg = np.asarray(trace["theta_cmd_deg"])[window, 0]  # a step: constant within each window
         extremes_deg = [np.asarray(trace[f"theta_deg:{end}"])[window, 0] for end in ("min", "max")]  # every step's
-        errors[name] = float(max(np.max(np.abs(extreme - command_deg)) for extreme in extremes_deg))
-    return errors
+        error_deg = float(max(np.max(np.abs(extreme - command_deg)) for extreme in extremes_deg))
+        sampled_error = command_deg - np.asarray(trace["theta_deg"])[window, 0]
+        moment = np.asarray(trace["actuator_moment_kn_m"])[window, 0]
+        dt_s = float(np.median(np.diff(time_s))) if time_s.size > 1 else math.nan
+        cycle_hz = dominant_frequency_hz(sampled_error, dt_s) if sampled_error.size >= 4 else math.nan
+        motions[name] = SettledMotion(error_deg, cycle_hz, float(np.sqrt(np.mean(moment**2))))
+    return motions
 
 
 def main(arguments: list[str] | None = None) -> int:
@@ -234,7 +292,7 @@ def main(arguments: list[str] | None = None) -> int:
     ``--revalidate [--episodes N] [--config YAML] RUN...``: each run's best model on today's
     validation episodes (N per case, default the config's; those of YAML, default each run's
     shipped ALGO.yaml), with the failures among them; ``--settled RUN...``: each run's
-    ``settled_errors`` on the train split's calm plants."""
+    ``settled_motion`` on the train split's calm plants."""
     import argparse
 
     from flexlaunch_env.tools.cli import _positive_int  # the flexlaunch commands' own check
@@ -245,7 +303,8 @@ def main(arguments: list[str] | None = None) -> int:
     parser.add_argument(
         "--settled",
         action="store_true",
-        help="each run's largest pitch error over the last 10 of 60 s on the train split's calm plants (nominal, 2 deg)",
+        help="each run's largest pitch error over the last 10 of 60 s on the train split's calm plants (nominal, 2 deg),"
+        " and where the loop still moves, its cycle's frequency and actuator-moment RMS",
     )
     parser.add_argument("--episodes", type=_positive_int, help="with --revalidate: validation episodes per train case")
     parser.add_argument(
