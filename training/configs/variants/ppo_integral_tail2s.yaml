@@ -1,11 +1,12 @@
 # The shipped ppo.yaml (error integral, frame tail) with a tail four times as long: 16 older frames,
 # 10 steps apart, back to 1.76 s (frame_tail {frames: 16, every: 10}; ppo.yaml: 8 every 4, 0.48 s):
-# 32 frames of 5, 160 inputs. Why: on the calm train plants (nominal model, 2 deg step, last 30 of
-# 60 s) every ppo.yaml seed holds the paper's sloshing with gyros in a limit cycle at 0.83-0.97 Hz
-# (action standard deviation 0.74-0.83 of full deflection, actuator moment 1.0-1.5 kN m RMS), where
-# the LQG, which estimates the slosh states, settles to 1e-4 deg; seeds 3 and 4 cycle at 2.4 Hz on
-# spring-mass sloshing with gyros (0.7-1.9 kN m RMS), seed 2 at 0.9 Hz on the rigid and flexible
-# vehicles with gyros. A 0.48 s history holds less than half a period of a 0.9 Hz oscillation;
+# 32 frames of 5, 160 inputs. Why: on the calm train plants (nominal model, 2 deg step; the
+# command's spectrum over the last 30 of 60 s) every ppo.yaml seed holds the paper's sloshing with
+# gyros in a limit cycle at 0.83-0.97 Hz (command standard deviation 0.74-0.83 of full deflection,
+# actuator moment 1.0-1.5 kN m RMS), where the LQG, which estimates the slosh states, settles to
+# 1e-6 deg; the commands of seeds 3 and 4 cycle at 2.4 Hz on spring-mass sloshing with gyros
+# (0.7-1.9 kN m RMS), seed 2's at 0.9 Hz on every plant. (python -m training.select --settled
+# names the pitch error's cycle over the last 10 s: training/runs/README.md.) A 0.48 s history holds less than half a period of a 0.9 Hz oscillation;
 # 1.76 s holds one and a half. ("Longer histories": issue #14 item 7.)
 # The rule, fixed before its runs: seeds 0-4, decided by select.choose_config against ppo.yaml's five
 # seeds on validation.
