@@ -145,8 +145,8 @@ def test_the_shipped_run_is_chosen_on_validation_and_seeds_are_aggregated(tmp_pa
     (longer / "metadata.json").write_text(json.dumps({**metadata, "frame_stack": 48, "frame_tail": None}))
     with pytest.raises(ValueError, match=r"read different histories .*choose_config"):
         choose([*runs, longer])
-    with pytest.raises(ValueError, match=r"reads 120 inputs; .*describes 240 .*the metadata is not this model's"):
-        controllers(None, True, [*runs, longer])  # its zip reads 24 frames of 5, not 48: refused at load, before any flight
+    with pytest.raises(ValueError, match=r"reads 160 inputs; .*describes 240 .*the metadata is not this model's"):
+        controllers(None, True, [*runs, longer])  # its zip reads 32 frames of 5, not 48: refused at load, before any flight
     (tmp_path / "integrating").mkdir()  # the same frames with another error integral
     integrating = _fake_run(tmp_path / "integrating", 3, 20.0)
     metadata = json.loads((integrating / "metadata.json").read_text())

@@ -290,9 +290,9 @@ def test_config_validation(tmp_path):
 def test_shipped_policy_flies_the_paper_step():
     """The shipped policy (the run of five the validation rule ships, FlexLaunch-v2, 60 s episodes)
     holds the paper's 2 deg step with gyros and spring-mass sloshing, no turbulence, for 10 s
-    (measured: within 0.130 deg over the last 3 s, still closing on the command through its error
-    integral: 0.033 deg over the last 10 of 60 s; the frame tail without the integral 0.31,
-    growing to 0.42 by 60 s; 48 frames 0.36; 16 frames 0.06), and each env of a batch gets the action it
+    (measured: within 0.117 deg over the last 3 s, 0.112 over the last 10 of 60 s; with the 0.48 s
+    tail 0.130, closing to 0.033; the frame tail without the integral 0.31, growing to 0.42 by
+    60 s; 48 frames 0.36; 16 frames 0.06), and each env of a batch gets the action it
     would get alone, to float32 round-off (its history is per env)."""
     from flexlaunch_env.env import FlexLaunchVectorEnv
 
@@ -309,29 +309,29 @@ def test_shipped_policy_flies_the_paper_step():
         observation, _, terminated, _, info = env.step(action)
         assert not terminated.any()
         theta_deg.append(np.degrees(info["theta_rad"]))
-    assert np.max(np.abs(np.array(theta_deg[-300:]) - 2.0)) < 0.14
+    assert np.max(np.abs(np.array(theta_deg[-300:]) - 2.0)) < 0.13
 
 
 def test_settled_errors_measure_the_limit_cycle_on_calm_train_cases():
     """Protects ``select.settled_errors``, the validation report that sees a limit cycle (the
     validation mean cannot): one flight per calm plant of the train split's matrix, and on the gyro
     + spring-mass plant the shipped policy's largest error at any step of the last 3 of 10 s is
-    the 0.130 deg that test_shipped_policy_flies_the_paper_step measures step by step on fig15_calm
-    (the same plant and step; it closes: 0.033 deg over the last 10 of 60 s). ``settled_motion``
+    the 0.117 deg that test_shipped_policy_flies_the_paper_step measures step by step on fig15_calm
+    (the same plant and step; 0.112 deg over the last 10 of 60 s). ``settled_motion``
     gives the same errors and names the cycle's frequency and actuator moment."""
     from flexlaunch_env.sim.scenarios import matrix_cases
     from training.select import settled_errors, settled_motion
 
     errors = settled_errors(SHIPPED_POLICY.parent, horizon_s=10.0, last_s=3.0)
     assert list(errors) == [name for name, options in matrix_cases().items() if options["turbulence"] == "none"]
-    assert errors["flexible+slosh(spring-mass)/gyro@21.5m/none"] == pytest.approx(0.130, abs=0.003)
+    assert errors["flexible+slosh(spring-mass)/gyro@21.5m/none"] == pytest.approx(0.117, abs=0.003)
     # the motion report: the same errors, and the cycle the shipped policy holds on the paper's
-    # sloshing with gyros (0.9 Hz over the last 10 of 60 s; resolved to 1/3 Hz here), 1.1 kN m RMS
+    # sloshing with gyros (1 Hz at this report's 1/3 Hz resolution; 0.59 kN m RMS)
     motion = settled_motion(SHIPPED_POLICY.parent, horizon_s=10.0, last_s=3.0)
     assert {name: item.error_deg for name, item in motion.items()} == errors
     cycling = motion["flexible+slosh(paper)/gyro@21.5m/none"]
-    assert 2.0 / 3.0 <= cycling.cycle_hz <= 4.0 / 3.0 and cycling.moment_rms_kn_m == pytest.approx(1.12, abs=0.05)
-    assert cycling.describe().endswith("Hz, 1.1 kN m") and motion["rigid/ideal/none"].describe() == "0.0776 deg"
+    assert 2.0 / 3.0 <= cycling.cycle_hz <= 4.0 / 3.0 and cycling.moment_rms_kn_m == pytest.approx(0.59, abs=0.05)
+    assert cycling.describe().endswith("Hz, 0.59 kN m") and motion["rigid/ideal/none"].describe() == "0.122 deg"
     with pytest.raises(ValueError, match=r"last_s = 12 s must lie in \(0, horizon_s = 10\] s"):
         settled_errors(SHIPPED_POLICY.parent, horizon_s=10.0, last_s=12.0)
 
@@ -569,7 +569,7 @@ VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {
     "sac_integral": STAIRCASES,
     "ppo_integral_gsde": STAIRCASES,
     "ppo_integral_gsde4": STAIRCASES,
-    "ppo_integral_tail2s": STAIRCASES,
+    "ppo_integral": STAIRCASES,
 }
 ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the env options alone
 # The configs shipped before the frame tail (16 and 48 frames): they differ from today's in the
@@ -584,13 +584,13 @@ TODAYS_HISTORY = (
     "ppo_integral_log_std_2",
     "ppo_integral_gsde",
     "ppo_integral_gsde4",
-    "ppo_integral_tail2s",
+    "ppo_integral",
 )
 HISTORY_VARIANTS = (
     *FRAME_STACK_VARIANTS,
     "ppo_tail",
     "sac_integral",
-    "ppo_integral_tail2s",
+    "ppo_integral",
 )  # those that change what the policy reads
 # compared with today's config as it is, error integral and all; every other variant was tried
 # before PPO's integral (the shipped one without it)
@@ -600,7 +600,13 @@ INTEGRAL_ERA = (
     "ppo_integral_log_std_2",
     "ppo_integral_gsde",
     "ppo_integral_gsde4",
-    "ppo_integral_tail2s",
+    "ppo_integral",
+)
+# PPO variants tried on the 0.48 s tail (8 frames every 4) before the 1.76 s one shipped: compared
+# with today's config at that tail (variants/ppo_integral.yaml is the 0.48 s tail itself)
+SHORT_TAIL, TAIL_WHEN_TRIED = (
+    ("ppo_log_std_2", "ppo_tail", "ppo_integral_log_std_2", "ppo_integral_gsde", "ppo_integral_gsde4"),
+    {"frames": 8, "every": 4},
 )
 # gSDE exploration (SB3's use_sde, its resampling period and the noise's initial log std): one
 # change of three settings, the two hyperparameters it adds and the policy setting it rescales
@@ -623,6 +629,8 @@ def test_tried_variants_still_load(path):
         shipped = {**shipped, "frame_stack": STACK_WHEN_TRIED, "frame_tail": None}
     if path.stem not in INTEGRAL_ERA:
         shipped = {**shipped, "error_integral": None}
+    if path.stem in SHORT_TAIL:
+        shipped = {**shipped, "frame_tail": TAIL_WHEN_TRIED}
     options = VARIANTS_ON_TODAYS_SPLIT.get(path.stem, {"random_step_max_deg": 4.0})
     assert variant["env_kwargs"] == {**ONE_STEP, **options}
     assert validation_episode_steps(variant) == validation_episode_steps(shipped)  # no error: its metadata can be written

@@ -90,7 +90,7 @@ def history_frames(frame_stack: int, frame_tail: dict[str, int] | None = None) -
     VecFrameStack's layout, oldest first; None: all). Without a tail, the last ``frame_stack``
     frames. With ``frame_tail`` {frames: m, every: k}: the last ``frame_stack`` frames and m
     older ones, k steps apart, back from the oldest of those, so the network reads
-    frame_stack + m frames of a history frame_stack + m k long (16 + 8 x 4: 24 frames, 0.48 s)."""
+    frame_stack + m frames of a history frame_stack + m k long (16 + 16 x 10: 32 frames of 1.76 s, the shipped PPO's)."""
     if isinstance(frame_stack, bool) or not isinstance(frame_stack, int) or frame_stack < 1:
         raise ValueError(f"frame_stack must be a positive integer, got {frame_stack!r}")
     if frame_tail is None:

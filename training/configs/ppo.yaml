@@ -4,14 +4,14 @@
 # commanded as random staircases: a new random level every 10 s (random_step_every_s; each
 # level within +/-6 deg of zero and of the last), so a 60 s episode holds six transients, not
 # one. Validation (EvalCallback) flies the staircases too.
-# The policy sees the last 16 sensed observations and 8 older ones, 4 steps apart, back to
-# 0.48 s (frame_tail; training.policy.history_frames), each with the running integral of the
-# pitch error (error_integral; training.policy.check_error_integral): 24 frames of 5, 120
-# inputs. Without the integral (variants/ppo_tail.yaml) the seeds settled at 0.06-0.63 deg on
-# the rigid vehicle and tracked a 0.5 deg angle bias at 0.640 deg RMS; with it 0.006-0.36 and
-# 0.579, still above PD's 0.527. Trained as variants/ppo_integral.yaml (git history: the parent
-# of the commit that shipped it); chosen over the frame
-# tail alone on validation by select.choose_config (training/runs/README.md).
+# The policy sees the last 16 sensed observations and 16 older ones, 10 steps apart, back to
+# 1.76 s (frame_tail; training.policy.history_frames), each with the running integral of the
+# pitch error (error_integral; training.policy.check_error_integral): 32 frames of 5, 160
+# inputs. Trained as variants/ppo_integral_tail2s.yaml (git history: the parent of the commit
+# that shipped it), against the limit cycles select --settled names (a 0.48 s tail holds less
+# than half a period of a 0.9 Hz cycle); chosen over the 0.48 s tail (variants/ppo_integral.yaml,
+# its runs in git at d3d007a) on validation by select.choose_config: mean 198 against 191, inside the
+# 10 % slack, seven precise plants against six (training/runs/README.md).
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
@@ -20,7 +20,7 @@ FlexLaunch-v2:
   n_timesteps: 6000000
   envs_per_scenario: 2
   frame_stack: 16  # the newest frames, every one
-  frame_tail: {frames: 8, every: 4}  # then every 4th frame back to 48 steps (0.48 s)
+  frame_tail: {frames: 16, every: 10}  # then every 10th frame back to 176 steps (1.76 s; variants/ppo_integral.yaml: 8 every 4, 0.48 s)
   error_integral: {time_s: 2.0, limit: 3.0}  # z += (error / 2 deg) dt / 2 s, clipped at +/-3 (12 deg s; anti-windup)
   dispersion: 1.0
   env_kwargs: {episode_length_s: 60.0, random_step_every_s: 10.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)

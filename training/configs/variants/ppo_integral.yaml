@@ -1,15 +1,15 @@
-# The shipped ppo.yaml (error integral, frame tail) with a tail four times as long: 16 older frames,
-# 10 steps apart, back to 1.76 s (frame_tail {frames: 16, every: 10}; ppo.yaml: 8 every 4, 0.48 s):
-# 32 frames of 5, 160 inputs. Why: on the calm train plants (nominal model, 2 deg step; the
-# command's spectrum over the last 30 of 60 s) every ppo.yaml seed holds the paper's sloshing with
-# gyros in a limit cycle at 0.83-0.97 Hz (command standard deviation 0.74-0.83 of full deflection,
-# actuator moment 1.0-1.5 kN m RMS), where the LQG, which estimates the slosh states, settles to
-# 1e-6 deg; the commands of seeds 3 and 4 cycle at 2.4 Hz on spring-mass sloshing with gyros
-# (0.7-1.9 kN m RMS), seed 2's at 0.9 Hz on every plant. (python -m training.select --settled
-# names the pitch error's cycle over the last 10 s: training/runs/README.md.) A 0.48 s history holds less than half a period of a 0.9 Hz oscillation;
-# 1.76 s holds one and a half. ("Longer histories": issue #14 item 7.)
-# The rule, fixed before its runs: seeds 0-4, decided by select.choose_config against ppo.yaml's five
-# seeds on validation.
+# The error integral with the 0.48 s frame tail: ppo.yaml as shipped before the 1.76 s tail
+# (its five runs are in git at commit d3d007a, training/runs/ppo_seed*).
+# Trained on the randomised mixture of flexlaunch_env/sim/scenarios.py (training_mixture: the 24
+# benchmark cases x envs_per_scenario, random steps of up to +/-6 deg: TRAINING_DISTRIBUTION),
+# commanded as random staircases (random_step_every_s). The policy sees the last 16 sensed
+# observations and 8 older ones, 4 steps apart, back to 0.48 s (frame_tail), each with the
+# running integral of the pitch error (error_integral): 24 frames of 5, 120 inputs. Without the
+# integral (variants/ppo_tail.yaml) the seeds settled at 0.06-0.63 deg on the rigid vehicle and
+# tracked a 0.5 deg angle bias at 0.640 deg RMS; with it 0.006-0.36 and 0.579, still above PD's
+# 0.527. Every seed held the paper's sloshing with gyros in a 0.8-0.9 Hz limit cycle of about
+# 1 kN m. The 1.76 s tail (ppo.yaml) was chosen over it on validation by select.choose_config:
+# 198 against 191, seven precise plants against six (training/runs/README.md).
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
@@ -18,7 +18,7 @@ FlexLaunch-v2:
   n_timesteps: 6000000
   envs_per_scenario: 2
   frame_stack: 16  # the newest frames, every one
-  frame_tail: {frames: 16, every: 10}  # then every 10th frame back to 176 steps (1.76 s; ppo.yaml: 8 every 4, 0.48 s)
+  frame_tail: {frames: 8, every: 4}  # then every 4th frame back to 48 steps (0.48 s)
   error_integral: {time_s: 2.0, limit: 3.0}  # z += (error / 2 deg) dt / 2 s, clipped at +/-3 (12 deg s; anti-windup)
   dispersion: 1.0
   env_kwargs: {episode_length_s: 60.0, random_step_every_s: 10.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
