@@ -576,22 +576,6 @@ ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the en
 # history alone; every other variant was tried with 16 frames and no tail,
 # so it is compared with today's at that history.
 FRAME_STACK_VARIANTS, STACK_WHEN_TRIED = ("ppo_stack16", "sac_stack16", "ppo_stack48", "sac_stack48"), 16
-# tried on today's history: compared with today's config as it is
-TODAYS_HISTORY = (
-    "ppo_log_std_2",
-    "ppo_tail",
-    "sac_integral",
-    "ppo_integral_log_std_2",
-    "ppo_integral_gsde",
-    "ppo_integral_gsde4",
-    "ppo_integral",
-)
-HISTORY_VARIANTS = (
-    *FRAME_STACK_VARIANTS,
-    "ppo_tail",
-    "sac_integral",
-    "ppo_integral",
-)  # those that change what the policy reads
 # compared with today's config as it is, error integral and all; every other variant was tried
 # before PPO's integral (the shipped one without it)
 INTEGRAL_ERA = (
@@ -602,6 +586,15 @@ INTEGRAL_ERA = (
     "ppo_integral_gsde4",
     "ppo_integral",
 )
+# tried on today's history (the frame tail, PPO's at SHORT_TAIL's length): compared with today's
+# config as it is; the integral's era and the pilot just before it
+TODAYS_HISTORY = ("ppo_log_std_2", *INTEGRAL_ERA)
+HISTORY_VARIANTS = (
+    *FRAME_STACK_VARIANTS,
+    "ppo_tail",
+    "sac_integral",
+    "ppo_integral",
+)  # those that change what the policy reads
 # PPO variants tried on the 0.48 s tail (8 frames every 4) before the 1.76 s one shipped: compared
 # with today's config at that tail (variants/ppo_integral.yaml is the 0.48 s tail itself)
 SHORT_TAIL, TAIL_WHEN_TRIED = (
