@@ -281,8 +281,8 @@ def test_a_batch_invariant_policy_acts_as_the_trained_one(key):
 
 def test_a_policy_read_through_another_history_is_another_campaign(tmp_path):
     """Protects --resume from mixing flights: the campaign's fingerprint covers the policy's
-    weights and what its metadata.json tells it to read (16 + 8 x 4 and 16 + 8 x 3 frames both
-    feed a 24-frame network the same zip), not only the zip."""
+    weights and what its metadata.json tells it to read (16 + 16 x 10 and 16 + 16 x 9 frames both
+    feed the shipped 32-frame network the same zip), not only the zip."""
     import shutil
 
     from baselines.runner import SHIPPED_POLICY
@@ -292,9 +292,10 @@ def test_a_policy_read_through_another_history_is_another_campaign(tmp_path):
     (tmp_path / "metadata.json").write_text(json.dumps(metadata))
     campaign = Campaign("rl", samples=8, horizon_s=3.0, models=8, policy=str(tmp_path / "best_model.zip"))
     first = campaign.fingerprint()
-    (tmp_path / "metadata.json").write_text(json.dumps({**metadata, "frame_tail": {"frames": 8, "every": 3}}))
+    (tmp_path / "metadata.json").write_text(json.dumps({**metadata, "frame_tail": {"frames": 16, "every": 9}}))
     second = campaign.fingerprint()
     (tmp_path / "metadata.json").write_text(json.dumps({**metadata, "error_integral": {"time_s": 9.0, "limit": 3.0}}))
     third = campaign.fingerprint()
     (tmp_path / "metadata.json").write_text(json.dumps({**metadata, "wall_time_s": 1.0}))  # not read by the policy
     assert len({first, second, third}) == 3 and campaign.fingerprint() == first
+    assert metadata["frame_tail"] == {"frames": 16, "every": 10}  # the shipped history the docstring names

@@ -326,28 +326,42 @@ def test_settled_errors_measure_the_limit_cycle_on_calm_train_cases():
     assert list(errors) == [name for name, options in matrix_cases().items() if options["turbulence"] == "none"]
     assert errors["flexible+slosh(spring-mass)/gyro@21.5m/none"] == pytest.approx(0.117, abs=0.003)
     # the motion report: the same errors, and the cycle the shipped policy holds on the paper's
-    # sloshing with gyros (1 Hz at this report's 1/3 Hz resolution; 0.59 kN m RMS)
+    # sloshing with gyros (0.7-1 Hz at this window's 1/3 Hz resolution; 0.59 kN m RMS)
     motion = settled_motion(SHIPPED_POLICY.parent, horizon_s=10.0, last_s=3.0)
     assert {name: item.error_deg for name, item in motion.items()} == errors
     cycling = motion["flexible+slosh(paper)/gyro@21.5m/none"]
-    assert 2.0 / 3.0 <= cycling.cycle_hz <= 4.0 / 3.0 and cycling.moment_rms_kn_m == pytest.approx(0.59, abs=0.05)
-    assert cycling.describe().endswith("Hz, 0.59 kN m") and motion["rigid/ideal/none"].describe() == "0.122 deg"
+    assert 2.0 / 3.0 <= cycling.cycle_hz <= 4.0 / 3.0 and cycling.moment_rms_kn_m == pytest.approx(0.59, abs=0.005)
+    assert cycling.describe() == f"0.724 deg, {cycling.cycle_hz:.2g} Hz, 0.59 kN m"
+    assert motion["rigid/ideal/none"].describe() == "0.122 deg"
     with pytest.raises(ValueError, match=r"last_s = 12 s must lie in \(0, horizon_s = 10\] s"):
         settled_errors(SHIPPED_POLICY.parent, horizon_s=10.0, last_s=12.0)
 
 
 def test_the_dominant_frequency_is_the_periodogram_peak():
-    """Protects ``select.dominant_frequency_hz``, which names a settled loop's limit cycle: a 2.4 Hz
-    sine on an offset, sampled at 10 Hz for 10 s, reads 2.4 Hz (not the offset's 0 Hz, not a
-    harmonic), beside a smaller 0.9 Hz one; too few samples are refused."""
-    from training.select import SettledMotion, dominant_frequency_hz
+    """Protects ``select.dominant_frequency_hz`` and ``SettledMotion.describe``, which name a
+    settled loop's limit cycle: a 2.4 Hz sine on an offset, sampled at 10 Hz for 10 s, reads
+    2.4 Hz (not the offset's 0 Hz, not its smaller harmonic at 4.8 Hz or a smaller 0.9 Hz sine);
+    a 0.9 Hz sine on a ramp (a loop still closing) reads 0.9 Hz, not the ramp's lowest bin; a
+    straight line or a sample that is not finite names none; too few samples are refused. A
+    cycle is named from 0.25 kN m of actuator-moment RMS up, never from a nan."""
+    from training.select import CYCLE_MOMENT_KN_M, SettledMotion, dominant_frequency_hz
 
     time_s = np.arange(100) * 0.1
-    samples = 0.3 + 0.2 * np.sin(2 * np.pi * 2.4 * time_s) + 0.05 * np.sin(2 * np.pi * 0.9 * time_s)
+    cycle = 0.2 * np.sin(2 * np.pi * 2.4 * time_s) + 0.05 * np.sin(2 * np.pi * 4.8 * time_s)
+    samples = 0.3 + cycle + 0.05 * np.sin(2 * np.pi * 0.9 * time_s)
     assert dominant_frequency_hz(samples, 0.1) == pytest.approx(2.4)
+    closing = 0.05 * time_s + 0.02 * np.sin(2 * np.pi * 0.9 * time_s)
+    assert dominant_frequency_hz(closing, 0.1) == pytest.approx(0.9)
+    assert math.isnan(dominant_frequency_hz(0.3 + 0.05 * time_s, 0.1))
+    assert math.isnan(dominant_frequency_hz(np.where(time_s > 5.0, math.nan, samples), 0.1))
     with pytest.raises(ValueError, match="at least 4 samples in one row"):
         dominant_frequency_hz(samples[:3], 0.1)
     assert SettledMotion(math.inf, math.nan, math.nan).describe() == "failed"
+    assert CYCLE_MOMENT_KN_M == 0.25
+    assert SettledMotion(0.1, 0.9, 0.249).describe() == "0.1 deg"
+    assert SettledMotion(0.1, 0.9, 0.25).describe() == "0.1 deg, 0.9 Hz, 0.25 kN m"
+    assert SettledMotion(0.1, math.nan, 0.5).describe() == "0.1 deg, 0.5 kN m"
+    assert SettledMotion(0.1, 0.9, math.nan).describe() == "0.1 deg"
 
 
 def test_the_precision_rule_between_configs():
@@ -630,6 +644,7 @@ def test_tried_variants_still_load(path):
     same_env = variant["env_kwargs"] == shipped["env_kwargs"]
     assert (validation_cases_digest(variant) == validation_cases_digest(shipped)) == same_env
     differing = {key for key in shipped if variant[key] != shipped[key]} - {"env_kwargs"}
+    assert set(shipped["hyperparams"]) <= set(variant["hyperparams"])  # none of the shipped settings dropped
     changed = {key for key in shipped["hyperparams"] if variant["hyperparams"][key] != shipped["hyperparams"][key]}
     history = {"frame_stack", "frame_tail", "error_integral"}  # one change: its length, its length and tail, or an integral
     network = {key for key in shipped["policy_kwargs"] if variant["policy_kwargs"].get(key) != shipped["policy_kwargs"][key]}
@@ -639,7 +654,6 @@ def test_tried_variants_still_load(path):
         assert (added, network, changed) == (GSDE[path.stem][0], {GSDE[path.stem][1]}, set())
         assert variant["hyperparams"]["use_sde"] is True
     assert len(changed) <= 1 and len(network) <= 1 and set(variant["policy_kwargs"]) == set(shipped["policy_kwargs"])
-    assert set(variant["hyperparams"]) - added == set(shipped["hyperparams"])
     assert not added or path.stem in GSDE  # no setting added beside the shipped ones, but gSDE's
     assert (path.stem in HISTORY_VARIANTS) == bool(differing & history)  # only those change the history
     env_only = path.stem.endswith("steps_4deg") or path.stem in ENV_ONLY

@@ -194,8 +194,9 @@ def choose_config(candidates: dict[str, tuple[float, int]], slack: float = MEAN_
 
 class SettledMotion(NamedTuple):
     """How a loop flies once settled (``controller_settled_motion``): the largest pitch error (deg;
-    inf if it failed), the dominant frequency of the pitch error's motion (Hz; the periodogram's
-    peak, mean removed; nan if it failed) and the actuator moment's RMS (kN m, nan if it failed)."""
+    inf if it failed), the dominant frequency of the pitch error's motion (Hz;
+    ``dominant_frequency_hz``; nan if it failed or the window holds under 4 trace samples) and the
+    actuator moment's RMS (kN m, nan if it failed)."""
 
     error_deg: float
     cycle_hz: float
@@ -204,9 +205,10 @@ class SettledMotion(NamedTuple):
     def describe(self) -> str:
         if not math.isfinite(self.error_deg):
             return "failed"
-        if self.moment_rms_kn_m < CYCLE_MOMENT_KN_M:
+        if not self.moment_rms_kn_m >= CYCLE_MOMENT_KN_M:  # a nan moment names no cycle either
             return f"{self.error_deg:.3g} deg"
-        return f"{self.error_deg:.3g} deg, {self.cycle_hz:.2g} Hz, {self.moment_rms_kn_m:.2g} kN m"
+        frequency = f", {self.cycle_hz:.2g} Hz" if math.isfinite(self.cycle_hz) else ""
+        return f"{self.error_deg:.3g} deg{frequency}, {self.moment_rms_kn_m:.2g} kN m"
 
 
 # Below this actuator-moment RMS the settled loop is called still (no cycle named): 1/10 of the
@@ -215,12 +217,20 @@ CYCLE_MOMENT_KN_M = 0.25
 
 
 def dominant_frequency_hz(samples: np.ndarray, dt_s: float) -> float:
-    """The frequency (Hz) of the largest periodogram bin of ``samples`` (mean removed, the 0 Hz bin
-    left out), spaced ``dt_s`` apart; resolution 1 / (n dt_s)."""
+    """The frequency (Hz) of the largest periodogram bin of ``samples`` spaced ``dt_s`` apart, their
+    linear trend removed (a loop still closing on its command is no cycle) and the 0 Hz bin left
+    out; resolution 1 / (n dt_s). Content above the Nyquist frequency 1 / (2 dt_s) folds below it.
+    nan where a sample is not finite or nothing is left once the trend is removed."""
+    from scipy.signal import detrend
+
     values = np.asarray(samples, dtype=float)
     if values.ndim != 1 or values.size < 4:
         raise ValueError(f"a dominant frequency needs at least 4 samples in one row, got shape {values.shape}")
-    power = np.abs(np.fft.rfft(values - values.mean())) ** 2
+    if not np.isfinite(values).all():
+        return math.nan
+    power = np.abs(np.fft.rfft(detrend(values, type="linear"))) ** 2
+    if not power[1:].max() > 1e-24 * max(float(np.sum(values**2)), 1e-300):  # a straight line: no motion to name
+        return math.nan
     return float(np.fft.rfftfreq(values.size, dt_s)[1 + int(np.argmax(power[1:]))])
 
 
@@ -257,7 +267,7 @@ def controller_settled_motion(
     """``SettledMotion`` of any controller over the last ``last_s`` of ``horizon_s``, per calm plant
     of the train split's matrix (``settled_errors``' flights). The frequency and the RMS read the
     trace's samples (one every TRACE_EVERY steps: 10 Hz, so cycles up to 5 Hz, resolved to
-    1 / last_s); the error reads every step's extremes."""
+    1 / last_s; faster ones alias below 5 Hz); the error reads every step's extremes."""
     from baselines.benchmark import TRACE_EVERY, run_episodes  # the benchmark's flight loop (lazy: baselines imports this)
     from flexlaunch_env.sim.scenarios import matrix_cases
 

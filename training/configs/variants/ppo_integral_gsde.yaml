@@ -1,22 +1,23 @@
-# The shipped ppo.yaml (frame tail and error integral) exploring with generalised state-dependent
+# variants/ppo_integral.yaml (ppo.yaml as shipped then: the 0.48 s frame tail and the error integral)
+# exploring with generalised state-dependent
 # noise (gSDE; Raffin, Kober & Stulp 2021, "Smooth exploration for robotic reinforcement
 # learning"; SB3's use_sde) in place of PPO's white Gaussian action noise. Against the seeds
-# that chatter: two of ppo.yaml's five seeds (2, 4) hold 8-9 kN m peak actuator moment on every
+# that chatter: two of its five seeds (2, 4) hold 8-9 kN m peak actuator moment on every
 # figure case, against 5 kN m for the others, and score worst; seed 4 on fig15_calm spends 0.165
 # of its 0.22 mean step cost on the actuator-moment term (seed 3: 0.037). White noise at 100 Hz
 # is itself a chattering command: the servo turns it into engine acceleration, so the actuator
 # term's gradient sees mostly the noise. gSDE's noise is a linear function of the policy's
 # last hidden layer, drawn afresh once per rollout (sde_sample_freq -1, SB3's default): it
 # moves with the state and never jumps. log_std_init -2.5 gives a measured initial action noise
-# of 0.40 of full deflection on the training cases, against ppo.yaml's 0.37 (exp(-1)), so
+# of 0.40 of full deflection on the training cases, against its 0.37 (exp(-1)), so
 # the noise's size stays and only its structure changes.
-# The rule, fixed before its runs: select.choose_config against ppo.yaml's five seeds on validation.
+# The rule, fixed before its runs: select.choose_config against its five seeds on validation.
 # Measured: it never learnt to fly. Seeds 0 and 1 (6M steps, 9 min each) kept training episodes
 # of 130-320 steps (1.3-3.2 s) throughout, against plain PPO's 2000 at 1.2M, and a best validation
-# score of 853 and 858 (ppo.yaml's seeds: 91-200). One noise draw per env and rollout is 48
+# score of 853 and 858 (its seeds: 86.8-181). One noise draw per env and rollout is 48
 # independent explorations per update, against 12288 for white noise, and a noise that holds for
-# 2.56 s acts on the vehicle as a feedback error it cannot average out. Not decided (two seeds,
-# stopped); variants/ppo_integral_gsde4.yaml resamples every 4 steps (training/runs/README.md).
+# 2.56 s acts on the vehicle as a feedback error it cannot average out. Stopped after two
+# seeds, so not decided by the rule's five: out on its own numbers; variants/ppo_integral_gsde4.yaml resamples every 4 steps (training/runs/README.md).
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)

@@ -1,14 +1,17 @@
-# The shipped ppo.yaml (frame tail and error integral) exploring with gSDE (Raffin, Kober & Stulp
+# variants/ppo_integral.yaml (ppo.yaml as shipped then: the 0.48 s frame tail and the error integral)
+# exploring with gSDE (Raffin, Kober & Stulp
 # 2021; SB3's use_sde) resampled every 4 steps (40 ms; rl-baselines3-zoo's PPO setting for
 # PyBullet), after variants/ppo_integral_gsde.yaml (one draw per rollout) never learnt to fly:
-# 64 draws per env and rollout, 3072 per update. Against the two chattering seeds of ppo.yaml
+# 64 draws per env and rollout, 3072 per update. Against its two chattering seeds
 # (2, 4: 8-9 kN m peak actuator moment on every figure case, against 5 kN m for the others):
 # white noise at 100 Hz is itself a chattering command. log_std_init -3: measured initial
-# action noise 0.24 of full deflection on the training cases (ppo.yaml: white, 0.37): a noise held
+# action noise 0.24 of full deflection on the training cases (then shipped: white, 0.37): a noise held
 # 40 ms passes more of itself to the vehicle's low frequencies than white noise does.
 # The rule, fixed before its runs: a pilot of seeds 0 and 1; if both reach a best validation score
-# below 300 (ppo.yaml's seeds: 91-200; the one-draw gSDE: 853, 858), seeds 2-4 too, and the five
-# are decided by select.choose_config against ppo.yaml's five seeds on validation.
+# below 300 (its seeds: 86.8-181; the one-draw gSDE: 853, 858), seeds 2-4 too, and the five
+# are decided by select.choose_config against its five seeds on validation.
+# Measured: the pilot passed (190, 245); the five revalidated at 388 against 191 (220 against 110
+# of 360 failed), no precise plant: it lost (training/runs/README.md).
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)

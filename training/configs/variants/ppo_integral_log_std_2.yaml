@@ -1,10 +1,11 @@
-# The shipped ppo.yaml (frame tail and error integral) with PPO's initial action noise lowered
+# variants/ppo_integral.yaml (ppo.yaml as shipped then: the 0.48 s frame tail and the error integral)
+# with PPO's initial action noise lowered
 # in log (log_std_init -2: standard deviation 0.14 of full deflection, against 0.37): the
 # five-seed run the two-seed pilot variants/ppo_log_std_2.yaml asked for, now on the integral.
 # Against the seeds that chatter: two of the integral's five seeds (2, 4) hold 8-9 kN m peak
 # actuator moment on every figure case, against 5 kN m for the others, and score worst.
-# Decided against ppo.yaml by select.choose_config on validation: 206 against 191, six precise
-# plants each, so ppo.yaml stays (training/runs/README.md).
+# Decided against it (then ppo.yaml) by select.choose_config on validation: 206 against 191, six precise
+# plants each, so it stayed (training/runs/README.md).
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)

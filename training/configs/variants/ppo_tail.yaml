@@ -1,6 +1,6 @@
-# The PPO config shipped before the error integral (ppo.yaml without error_integral): the last
+# The PPO config shipped before the error integral (variants/ppo_integral.yaml without error_integral): the last
 # 16 sensed observations and 8 older ones, 4 steps apart, back to 0.48 s (frame_tail), on the
-# random staircases of ppo.yaml. Its five seeds (training/runs at commit 50f9415) revalidated at
+# random staircases. Its five seeds (training/runs at commit 50f9415) revalidated at
 # 214 on average with no precise plant; the error integral's at 191 with six, so
 # select.choose_config chose the integral (training/runs/README.md).
 FlexLaunch-v2:
