@@ -584,6 +584,7 @@ VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {
     "ppo_integral_gsde": STAIRCASES,
     "ppo_integral_gsde4": STAIRCASES,
     "ppo_integral": STAIRCASES,
+    "ppo_actuator10": STAIRCASES,
 }
 ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the env options alone
 # The configs shipped before the frame tail (16 and 48 frames): they differ from today's in the
@@ -599,10 +600,11 @@ INTEGRAL_ERA = (
     "ppo_integral_gsde",
     "ppo_integral_gsde4",
     "ppo_integral",
+    "ppo_actuator10",
 )
 # tried on today's history (the frame tail, PPO's at SHORT_TAIL's length): compared with today's
 # config as it is; the integral's era and the pilot just before it
-TODAYS_HISTORY = ("ppo_log_std_2", *INTEGRAL_ERA)
+TODAYS_HISTORY = ("ppo_log_std_2", *INTEGRAL_ERA, "ppo_actuator10")
 HISTORY_VARIANTS = (
     *FRAME_STACK_VARIANTS,
     "ppo_tail",
@@ -648,7 +650,15 @@ def test_tried_variants_still_load(path):
     changed = {key for key in shipped["hyperparams"] if variant["hyperparams"][key] != shipped["hyperparams"][key]}
     history = {"frame_stack", "frame_tail", "error_integral"}  # one change: its length, its length and tail, or an integral
     network = {key for key in shipped["policy_kwargs"] if variant["policy_kwargs"].get(key) != shipped["policy_kwargs"][key]}
-    assert differing <= {"reward", "normalize_reward", "hyperparams", "smoothness", "policy_kwargs", *history}
+    assert differing <= {
+        "reward",
+        "normalize_reward",
+        "training_reward_weights",
+        "hyperparams",
+        "smoothness",
+        "policy_kwargs",
+        *history,
+    }
     added = set(variant["hyperparams"]) - set(shipped["hyperparams"])
     if path.stem in GSDE:  # the exploration's three settings, nothing else
         assert (added, network, changed) == (GSDE[path.stem][0], {GSDE[path.stem][1]}, set())
@@ -658,6 +668,44 @@ def test_tried_variants_still_load(path):
     assert (path.stem in HISTORY_VARIANTS) == bool(differing & history)  # only those change the history
     env_only = path.stem.endswith("steps_4deg") or path.stem in ENV_ONLY
     assert bool(differing) != env_only and (differing or not same_env)  # each variant changes something
+
+
+def test_training_reward_weights_change_the_training_envs_only(tmp_path):
+    """Protects the config key ``training_reward_weights`` (variants/ppo_actuator10.yaml): the
+    training envs' costs use the given weights, the others at the env's defaults, while the
+    validation envs, which every choice between runs reads, keep the env's own weights; a
+    training run records them; a name that is no RewardWeights field, or a negative value, is
+    refused with the valid names."""
+    import dataclasses
+
+    import yaml
+
+    from flexlaunch_env.sim.config import RewardWeights, make_config
+    from training.train import training_cases, training_scenarios, validation_env
+
+    config = load_config(CONFIGS / "variants" / "ppo_actuator10.yaml", "ppo")
+    assert config["training_reward_weights"] == {"actuator": 10.0}
+    trained = [make_config(**case).task.reward for case in training_scenarios(config)]
+    assert trained and all(weights == dataclasses.replace(RewardWeights(), actuator=10.0) for weights in trained)
+    assert all(make_config(**case).task.reward == RewardWeights() for case in training_cases(config))
+    validation = validation_env(config, 0).unwrapped
+    assert {core.config.task.reward.actuator for core in validation.cores} == {RewardWeights().actuator}
+    assert training_scenarios(load_config(CONFIGS / "ppo.yaml", "ppo")) == training_cases(
+        load_config(CONFIGS / "ppo.yaml", "ppo")
+    )
+    document = yaml.safe_load((CONFIGS / "ppo.yaml").read_text())
+    for bad, message in (({"actuators": 10.0}, "a mapping of some of"), ({"actuator": -1.0}, "reward.actuator must be")):
+        document["FlexLaunch-v2"]["training_reward_weights"] = bad
+        path = tmp_path / "bad.yaml"
+        path.write_text(yaml.safe_dump(document))
+        with pytest.raises(ValueError, match=message):
+            load_config(path, "ppo")
+    path = tiny_config(tmp_path, "ppo")
+    document = yaml.safe_load(path.read_text())
+    document["FlexLaunch-v2"]["training_reward_weights"] = {"actuator": 10.0}
+    path.write_text(yaml.safe_dump(document))
+    metadata = train("ppo", path, 0, tmp_path / "run", timesteps=400, progress=False)
+    assert metadata["training_reward_weights"] == {"actuator": 10.0}
 
 
 def test_linear_schedules_in_the_zoo_notation():

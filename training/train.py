@@ -62,6 +62,7 @@ CONFIG_KEYS = {
 OPTIONAL_CONFIG_KEYS: dict[str, Any] = {
     "frame_tail": None,
     "error_integral": None,
+    "training_reward_weights": None,
 }  # absent from configs written before them: their defaults
 SMOOTHNESS_KEYS = ("temporal", "spatial", "sigma")  # CAPS's lambda_T, lambda_S and sigma (training/caps.py)
 
@@ -156,9 +157,40 @@ def load_config(path: Path, algo: str) -> dict[str, Any]:
     try:
         history_frames(config["frame_stack"], config["frame_tail"])
         config["error_integral"] = check_error_integral(config["error_integral"])
+        config["training_reward_weights"] = check_training_reward_weights(config["training_reward_weights"])
     except ValueError as error:
         raise ValueError(f"{path}: {error}") from None
     return config
+
+
+def check_training_reward_weights(value: Any) -> dict[str, float] | None:
+    """The config's ``training_reward_weights``: null, or a mapping of ``RewardWeights`` fields to
+    the values the training envs use in place of the env's (say {actuator: 10.0}); validation, and
+    so every choice between runs, keeps scoring the env's own cost (``validation_env``). Each
+    value is checked as ``RewardWeights`` checks its fields."""
+    import dataclasses
+
+    from flexlaunch_env.sim.config import RewardWeights
+
+    if value is None:
+        return None
+    fields = [item.name for item in dataclasses.fields(RewardWeights)]
+    if not isinstance(value, dict) or not value or not set(value) <= set(fields):
+        raise ValueError(f"training_reward_weights must be null or a mapping of some of {fields}, got {value!r}")
+    RewardWeights(**value)  # each value: finite and non-negative, references positive
+    return {key: float(value[key]) for key in fields if key in value}
+
+
+def training_scenarios(config: dict[str, Any]) -> list[dict[str, Any]]:
+    """What training flies: ``training_cases``, with the config's ``training_reward_weights`` (if
+    any) in place of the env's reward weights. Validation flies ``training_cases`` as they are."""
+    from flexlaunch_env.sim.config import RewardWeights
+
+    cases = training_cases(config)
+    if config["training_reward_weights"] is None:
+        return cases
+    weights = RewardWeights(**config["training_reward_weights"])  # the others at the env's defaults
+    return [{**case, "reward": weights} for case in cases]
 
 
 def _smoothness(value: Any, algo: str, path: Path) -> dict[str, float] | None:
@@ -508,7 +540,7 @@ def train(
         total = rounded
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(seed)
-    scenarios = training_cases(config)
+    scenarios = training_scenarios(config)
     if progress:
         print(f"building the {len(scenarios)} training cases' model pools ({n_envs} envs)", flush=True)
     gamma = float(config["hyperparams"]["gamma"])  # required (load_config): the training reward reads it too
@@ -625,6 +657,7 @@ def train(
         "reward": config["reward"],
         "normalize_reward": bool(config["normalize_reward"]),
         "smoothness": config["smoothness"],
+        "training_reward_weights": config["training_reward_weights"],
         "validation_reward": VALIDATION_REWARD,
         "validation_episode_steps": validation_episode_steps(config),
         "validation_cases": validation_cases_digest(config),
