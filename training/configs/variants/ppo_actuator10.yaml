@@ -8,6 +8,7 @@
 # can be traded for a gentler gust response. 2.5 times the weight: a first try, not a tuned value.
 # The rule, fixed before its runs: seeds 0-4, decided by select.choose_config against ppo.yaml's
 # five seeds on validation (which scores the env's cost, weight 4).
+# Measured: 190 against 198, four precise plants against seven: ppo.yaml stays (training/runs/README.md).
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
