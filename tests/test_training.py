@@ -391,6 +391,50 @@ def test_the_precision_rule_between_configs():
             choose_config({"a": (bad, 0), "b": (200.0, 1)})
 
 
+def test_the_still_plant_rule_between_configs():
+    """Protects ``select.still_plants`` and ``choose_config`` with two counts (the rule for the
+    chatter variants, fixed before their runs): a plant is still where the median over seeds of
+    the settled actuator-moment RMS is below the cycle level, a failed seed's nan counts as the
+    largest moment, and the first count outranks the second within the mean's slack only."""
+    from training.select import CYCLE_MOMENT_KN_M, choose_config, still_plants
+
+    seeds = [{"a": 0.1, "b": 2.4, "c": math.nan}, {"a": 0.3, "b": 0.05, "c": 0.01}, {"a": 0.2, "b": 2.5, "c": 0.02}]
+    assert still_plants(seeds) == 2  # a: median 0.2; b: 2.4; c: 0.02 (one seed failed)
+    assert still_plants(seeds, limit_kn_m=0.15) == 1
+    assert still_plants([{"d": CYCLE_MOMENT_KN_M}] * 3) == 0  # at the level: a cycle, as describe names it
+    assert still_plants([{"e": math.nan}, {"e": math.nan}, {"e": 0.01}]) == 0  # failures are not dropped
+    with pytest.raises(ValueError, match="different plants"):
+        still_plants([{"a": 0.1}, {"b": 0.1}])
+    with pytest.raises(ValueError, match="no seeds"):
+        still_plants([])
+    # (mean, still plants, precise plants): stillness first, precision breaks its ties
+    assert choose_config({"shipped": (198.0, 3, 7), "smooth": (215.0, 6, 4)}) == "smooth"
+    assert choose_config({"shipped": (198.0, 3, 7), "smooth": (215.0, 3, 4)}) == "shipped"
+    assert choose_config({"shipped": (198.0, 3, 7), "smooth": (220.0, 8, 8)}) == "shipped"  # 11 % behind
+    assert choose_config({"shipped": (198.0, 3, 7), "smooth": (190.0, 3, 7)}) == "smooth"  # ties: the lower mean
+    with pytest.raises(ValueError, match="the same counts"):
+        choose_config({"a": (200.0, 1), "b": (200.0, 1, 2)})
+    with pytest.raises(ValueError, match="the same counts"):
+        choose_config({"a": (200.0,)})
+
+
+def test_the_settled_check_flies_the_step_it_is_given():
+    """Protects ``check_settled_step`` and the ``step_deg`` of ``controller_settled_motion``: a
+    step inside training's random steps is flown as given (a PD's settled error grows with the
+    step: its static error is proportional), one outside them or not a number is refused."""
+    from baselines.pd import PDController
+    from training.select import check_settled_step, controller_settled_motion
+
+    for bad in (6.5, -7.0, math.nan, math.inf, True, "1"):
+        with pytest.raises(ValueError, match=r"must be a number in \[-6, 6\] deg"):
+            check_settled_step(bad)  # type: ignore[arg-type]
+    assert check_settled_step(-6) == -6.0
+    small = controller_settled_motion(PDController(), horizon_s=10.0, last_s=2.0, step_deg=0.5)
+    paper = controller_settled_motion(PDController(), horizon_s=10.0, last_s=2.0)
+    rigid = next(name for name in paper if name.startswith("rigid/ideal"))
+    assert small[rigid].error_deg == pytest.approx(paper[rigid].error_deg / 4.0, rel=0.05)  # 0.5 of 2 deg
+
+
 def test_benchmark_quick_writes_outputs(tmp_path):
     out = tmp_path / "bench"
     assert main(["benchmark", "--quick", "--out", str(out)]) == 0
@@ -832,6 +876,12 @@ def test_select_command_refuses_episodes_without_revalidate(capsys):
     with pytest.raises(SystemExit) as raised:
         select_main(["--settled", "--revalidate", "training/runs/ppo_seed0"])
     assert raised.value.code == 2 and "--settled and --revalidate are two reports" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as raised:
+        select_main(["--step-deg", "0.5", "training/runs/ppo_seed0"])
+    assert raised.value.code == 2 and "--step-deg goes with --settled" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as raised:
+        select_main(["--settled", "--step-deg", "9", "training/runs/ppo_seed0"])
+    assert raised.value.code == 2 and "must be a number in [-6, 6] deg, got 9.0" in capsys.readouterr().err
     with pytest.raises(SystemExit) as raised:  # a file or an unfinished run, not a traceback
         select_main(["training/runs/ppo_seed0", "training/runs/README.md"])
     assert raised.value.code == 2 and "README.md is not a finished flexlaunch train run" in capsys.readouterr().err

@@ -94,11 +94,13 @@ def runs_table(run_dirs: list[Path]) -> str:
     return "\n".join(lines)
 
 
-def settled_table(run_dirs: list[Path]) -> str:
-    """A markdown table of ``settled_motion`` per run, one column per calm train case: the settled
-    error (deg), and where the loop still moves, the limit cycle's frequency and the actuator
-    moment's RMS ("0.35 deg, 0.9 Hz, 0.27 kN m"); "failed" where it did not hold."""
-    rows = {run: settled_motion(run) for run in run_dirs}
+def settled_table(run_dirs: list[Path], step_deg: float | None = None) -> str:
+    """A markdown table of ``settled_motion`` per run (on ``step_deg``, default the cases' 2 deg),
+    one column per calm train case: the settled error (deg), and where the loop still moves, the
+    limit cycle's frequency and the actuator moment's RMS ("0.35 deg, 0.9 Hz, 0.27 kN m");
+    "failed" where it did not hold. Below it, the runs' ``precise_plants`` and ``still_plants``
+    as one config's."""
+    rows = {run: settled_motion(run, step_deg=step_deg) for run in run_dirs}
     cases = list(next(iter(rows.values())))
     lines = [
         f"| run | seed | {' | '.join(cases)} |",
@@ -107,6 +109,12 @@ def settled_table(run_dirs: list[Path]) -> str:
     for run, motions in rows.items():
         cells = [motion.describe() for motion in (motions[case] for case in cases)]
         lines.append(f"| {run} | {training_seed(run)} | {' | '.join(cells)} |")
+    errors = [{case: motion.error_deg for case, motion in motions.items()} for motions in rows.values()]
+    moments = [{case: motion.moment_rms_kn_m for case, motion in motions.items()} for motions in rows.values()]
+    lines.append(
+        f"\nas one config: {precise_plants(errors)} precise plants (median settled error <= {PRECISION_DEG:g} deg),"
+        f" {still_plants(moments)} still plants (median actuator-moment RMS < {CYCLE_MOMENT_KN_M:g} kN m)"
+    )
     return "\n".join(lines)
 
 
@@ -179,17 +187,39 @@ def precise_plants(errors_per_seed: list[dict[str, float]], precision_deg: float
     return sum(float(np.median([errors[plant] for errors in errors_per_seed])) <= precision_deg for plant in plants)
 
 
-def choose_config(candidates: dict[str, tuple[float, int]], slack: float = MEAN_SCORE_SLACK) -> str:
-    """The config that ships, from each config's (revalidated mean score over its seeds,
-    ``precise_plants``): among the configs whose mean is within ``slack`` (a fraction) of the
-    lowest, the one with the most precise plants; ties to the lower mean. Validation only."""
+def choose_config(candidates: dict[str, tuple[float, ...]], slack: float = MEAN_SCORE_SLACK) -> str:
+    """The config that ships, from each config's (revalidated mean score over its seeds, then one
+    or more counts, each better when larger: ``precise_plants``, or ``still_plants`` first and
+    then ``precise_plants``): among the configs whose mean is within ``slack`` (a fraction) of the
+    lowest, the one with the most of the first count, ties to the next count, then to the lower
+    mean. Validation only."""
     if not candidates:
         raise ValueError("no configs to choose from")
-    if any(not mean >= 0.0 for mean, _ in candidates.values()):  # a score is a mean cost: never negative
+    if any(not value[0] >= 0.0 for value in candidates.values()):  # a score is a mean cost: never negative
         raise ValueError(f"mean scores must be numbers >= 0, got {candidates}")
-    lowest = min(mean for mean, _ in candidates.values())
+    if len({len(value) for value in candidates.values()}) > 1 or any(len(value) < 2 for value in candidates.values()):
+        raise ValueError(f"every config needs its mean and the same counts, got {candidates}")
+    lowest = min(value[0] for value in candidates.values())
     near = {name: value for name, value in candidates.items() if value[0] <= lowest * (1.0 + slack)}
-    return min(near, key=lambda name: (-near[name][1], near[name][0]))
+    return min(near, key=lambda name: (*(-count for count in near[name][1:]), near[name][0]))
+
+
+def still_plants(moments_per_seed: list[dict[str, float]], limit_kn_m: float | None = None) -> int:
+    """How many calm train plants a config flies without a limit cycle: those on which the median
+    over its seeds of the settled actuator-moment RMS (``SettledMotion.moment_rms_kn_m``, kN m) is
+    below ``limit_kn_m`` (default ``CYCLE_MOMENT_KN_M``, the level at which ``describe`` names a
+    cycle). A failed seed's nan enters the median as the largest moment."""
+    limit = CYCLE_MOMENT_KN_M if limit_kn_m is None else limit_kn_m
+    if not moments_per_seed:
+        raise ValueError("no seeds' settled moments given")
+    plants = set(moments_per_seed[0])
+    if any(set(moments) != plants for moments in moments_per_seed):
+        raise ValueError("the seeds' settled moments cover different plants")
+    return sum(
+        float(np.median([moments[plant] if math.isfinite(moments[plant]) else math.inf for moments in moments_per_seed]))
+        < limit
+        for plant in plants
+    )
 
 
 class SettledMotion(NamedTuple):
@@ -235,12 +265,13 @@ def dominant_frequency_hz(samples: np.ndarray, dt_s: float) -> float:
 
 
 def settled_motion(
-    run_dir: Path, horizon_s: float = SETTLED_HORIZON_S, last_s: float = SETTLED_LAST_S
+    run_dir: Path, horizon_s: float = SETTLED_HORIZON_S, last_s: float = SETTLED_LAST_S, step_deg: float | None = None
 ) -> dict[str, SettledMotion]:
     """``controller_settled_motion`` of a run's best model."""
     from training.policy import SB3Policy
 
-    return controller_settled_motion(SB3Policy.load(Path(run_dir) / "best_model.zip").batch_invariant(), horizon_s, last_s)
+    policy = SB3Policy.load(Path(run_dir) / "best_model.zip").batch_invariant()
+    return controller_settled_motion(policy, horizon_s, last_s, step_deg)
 
 
 def settled_errors(run_dir: Path, horizon_s: float = SETTLED_HORIZON_S, last_s: float = SETTLED_LAST_S) -> dict[str, float]:
@@ -261,23 +292,37 @@ def controller_settled_errors(
     return {name: motion.error_deg for name, motion in controller_settled_motion(controller, horizon_s, last_s).items()}
 
 
+def check_settled_step(step_deg: float) -> float:
+    """A settled check's step (deg): finite and within training's random steps
+    (``TRAINING_DISTRIBUTION["random_step_max_deg"]``), so the flight stays inside the train split."""
+    from flexlaunch_env.sim.scenarios import TRAINING_DISTRIBUTION
+
+    largest = float(TRAINING_DISTRIBUTION["random_step_max_deg"])
+    if isinstance(step_deg, bool) or not isinstance(step_deg, int | float) or not abs(step_deg) <= largest:
+        raise ValueError(f"the settled check's step must be a number in [-{largest:g}, {largest:g}] deg, got {step_deg!r}")
+    return float(step_deg)
+
+
 def controller_settled_motion(
-    controller: Any, horizon_s: float = SETTLED_HORIZON_S, last_s: float = SETTLED_LAST_S
+    controller: Any, horizon_s: float = SETTLED_HORIZON_S, last_s: float = SETTLED_LAST_S, step_deg: float | None = None
 ) -> dict[str, SettledMotion]:
     """``SettledMotion`` of any controller over the last ``last_s`` of ``horizon_s``, per calm plant
-    of the train split's matrix (``settled_errors``' flights). The frequency and the RMS read the
-    trace's samples (one every TRACE_EVERY steps: 10 Hz, so cycles up to 5 Hz, resolved to
-    1 / last_s; faster ones alias below 5 Hz); the error reads every step's extremes."""
+    of the train split's matrix (``settled_errors``' flights), on the cases' own step (the
+    paper's 2 deg) or a step of ``step_deg`` (``check_settled_step``). The frequency and the RMS
+    read the trace's samples (one every TRACE_EVERY steps: 10 Hz, so cycles up to 5 Hz, resolved
+    to 1 / last_s; faster ones alias below 5 Hz, a 50 Hz chatter to 0 Hz, where its moment's
+    RMS still shows it); the error reads every step's extremes."""
     from baselines.benchmark import TRACE_EVERY, run_episodes  # the benchmark's flight loop (lazy: baselines imports this)
     from flexlaunch_env.sim.scenarios import matrix_cases
 
     if not 0.0 < last_s <= horizon_s:
         raise ValueError(f"last_s = {last_s:g} s must lie in (0, horizon_s = {horizon_s:g}] s")
+    step = {} if step_deg is None else {"pitch_command_deg": check_settled_step(step_deg)}
     motions: dict[str, SettledMotion] = {}
     for name, options in matrix_cases().items():
         if options["turbulence"] != "none":
             continue
-        batch = run_episodes(controller, options, 1, 0, horizon_s, linear=False)
+        batch = run_episodes(controller, {**options, **step}, 1, 0, horizon_s, linear=False)
         if not batch.success[0]:
             motions[name] = SettledMotion(math.inf, math.nan, math.nan)
             continue
@@ -301,8 +346,8 @@ def main(arguments: list[str] | None = None) -> int:
     """``python -m training.select RUN...``: the runs table and the run that ships;
     ``--revalidate [--episodes N] [--config YAML] RUN...``: each run's best model on today's
     validation episodes (N per case, default the config's; those of YAML, default each run's
-    shipped ALGO.yaml), with the failures among them; ``--settled RUN...``: each run's
-    ``settled_motion`` on the train split's calm plants."""
+    shipped ALGO.yaml), with the failures among them; ``--settled [--step-deg X] RUN...``: each
+    run's ``settled_motion`` on the train split's calm plants (on an X deg step)."""
     import argparse
 
     from flexlaunch_env.tools.cli import _positive_int  # the flexlaunch commands' own check
@@ -316,6 +361,11 @@ def main(arguments: list[str] | None = None) -> int:
         help="each run's largest pitch error over the last 10 of 60 s on the train split's calm plants (nominal, 2 deg),"
         " and where the loop still moves, its cycle's frequency and actuator-moment RMS",
     )
+    parser.add_argument(
+        "--step-deg",
+        type=float,
+        help="with --settled: fly this step instead of the cases' 2 deg (within training's random steps)",
+    )
     parser.add_argument("--episodes", type=_positive_int, help="with --revalidate: validation episodes per train case")
     parser.add_argument(
         "--config",
@@ -328,6 +378,13 @@ def main(arguments: list[str] | None = None) -> int:
             parser.error(f"--{name} goes with --revalidate")
     if options.settled and options.revalidate:
         parser.error("--settled and --revalidate are two reports: give one")
+    if options.step_deg is not None:
+        if not options.settled:
+            parser.error("--step-deg goes with --settled")
+        try:
+            check_settled_step(options.step_deg)
+        except ValueError as error:
+            parser.error(str(error))
     flies = options.revalidate or options.settled
     needed = ("metadata.json", "best_model.zip") if flies else ("metadata.json", "evaluations.npz")
     for run in options.runs:  # every argument checked before any run is flown
@@ -336,7 +393,7 @@ def main(arguments: list[str] | None = None) -> int:
             wanted = " and ".join(needed)
             parser.error(f"{run} is not a finished flexlaunch train run (a folder with {wanted}; missing {', '.join(missing)})")
     if options.settled:
-        print(settled_table(options.runs))
+        print(settled_table(options.runs, options.step_deg))
         return 0
     if not options.revalidate:
         print(runs_table(options.runs))
