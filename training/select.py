@@ -216,8 +216,7 @@ def still_plants(moments_per_seed: list[dict[str, float]], limit_kn_m: float | N
     if any(set(moments) != plants for moments in moments_per_seed):
         raise ValueError("the seeds' settled moments cover different plants")
     return sum(
-        float(np.median([moments[plant] if math.isfinite(moments[plant]) else math.inf for moments in moments_per_seed]))
-        < limit
+        float(np.median([moments[plant] if math.isfinite(moments[plant]) else math.inf for moments in moments_per_seed])) < limit
         for plant in plants
     )
 
