@@ -13,7 +13,12 @@
 #   select.CYCLE_MOMENT_KN_M) than the shipped seed 0's; beside variants/ppo_rate1.yaml, the one
 #   with more still plants continues (a tie: the lower best validation);
 # - five seeds: select.choose_config against ppo.yaml's five seeds on (revalidated mean, still
-#   plants at 0.5 deg, precise plants at 2 deg), the counts ranked in that order.
+#   plants at 0.5 deg, precise plants at 2 deg), the counts ranked in that order;
+# - added after both pilots, before any five-seed result: if the variant that continued loses
+#   the five-seed rule, the other one, having passed its pilot rule, continues to five seeds and
+#   meets the same rule against ppo.yaml.
+# Pilots (seed 0, 6M steps): this config's best validation 252, 7 still plants at 0.5 deg (the
+# shipped seed 0: 0); ppo_rate1.yaml's 124 and 5. Both passed; this one continued.
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
