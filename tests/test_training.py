@@ -496,9 +496,16 @@ def test_an_interrupted_run_resumes_from_its_checkpoint(tmp_path, algo, smoothne
     # counted across both parts (a fresh scale would hold only the steps since the resume; it starts at 1e-4)
     assert statistics.ret_rms.count == pytest.approx(newest[1], abs=1)
     # another error integral reads the same observation space (time_s does not show in it): refused by name
+    original_integral = document["FlexLaunch-v2"].get("error_integral")
     document["FlexLaunch-v2"]["error_integral"] = {"time_s": 4.0, "limit": 3.0}
     path.write_text(yaml.safe_dump(document))
     with pytest.raises(ValueError, match=r"was trained reading .*'error_integral'.*resume it under its own config"):
+        train(algo, path, 5, out, timesteps=600, progress=False, resume=True)
+    # nor under another training cost (training_reward_weights), which the observations cannot show
+    document["FlexLaunch-v2"]["error_integral"] = original_integral
+    document["FlexLaunch-v2"]["training_reward_weights"] = {"rate": 1.0}
+    path.write_text(yaml.safe_dump(document))
+    with pytest.raises(ValueError, match=r"was trained reading .*'training_reward_weights': None.*\{'rate': 1.0\}"):
         train(algo, path, 5, out, timesteps=600, progress=False, resume=True)
 
 
