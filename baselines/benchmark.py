@@ -475,7 +475,18 @@ def algorithm_aggregate(
 # worse than PD, and scale the actuator effort with the command. "Over seeds" is the IQM over the
 # algorithm's training seeds (scipy.stats.trim_mean, 25 % each side), as for the score.
 EFFORT_STEPS = ("test/step +0.5 deg", "test/step +1 deg", "test/fig15", "test/step +4 deg")  # 0.5, 1, 2, 4 deg
-BIASED_SENSOR = ("test/angle bias 0.5 deg", "test/rate bias 0.1 deg/s")
+# Each sensor channel's bias flies with both signs, and the check reads the two together: the
+# designer does not know a bias's sign, and one sign alone ranks laws by the sign of their step
+# response's residual error. On the +0.5 deg angle bias PD's 60 s RMS (0.527 deg) is below its
+# own settled error (0.571: the bias plus its proportional droop, 4.75 % of the sensed 1.5 deg),
+# because it creeps slowly to it and spends most of the episode below it; with -0.5 deg the same
+# creep puts it above (0.577, settled -0.381). A law with integral action settles to the bias
+# itself on both signs. Per channel the RMS pooled over both signs: sqrt of the mean of the two
+# cases' squared mean RMS (both cases fly the same episodes).
+BIASED_SENSOR = {
+    "angle bias +/-0.5 deg": ("test/angle bias 0.5 deg", "test/angle bias -0.5 deg"),
+    "rate bias +/-0.1 deg/s": ("test/rate bias 0.1 deg/s", "test/rate bias -0.1 deg/s"),
+}
 PD_NAME_PREFIX = "PD ("
 
 
@@ -567,16 +578,23 @@ def rl_verdicts(results: dict[str, Any], split_name: str = "test") -> dict[str, 
                 "holds": bool(apart) if len(seeds) >= MIN_SEEDS_FOR_A_VERDICT else None,
             },
         }
-        present = [case for case in BIASED_SENSOR if case in cases]
-        if pd_name is not None and present:
-            rms = {case: over_seeds(case, seeds, "rms_error_deg") for case in present}
-            pd_rms = {case: mean_of(case, pd_name, "rms_error_deg") for case in present}
+        channels = {channel: pair for channel, pair in BIASED_SENSOR.items() if all(case in cases for case in pair)}
+        if pd_name is not None and channels:
+            present = [case for pair in channels.values() for case in pair]
+
+            def pooled(name: str, pair: tuple[str, str]) -> float:  # nan if either case has no successful episode
+                return math.sqrt(sum(mean_of(case, name, "rms_error_deg") ** 2 for case in pair) / len(pair))
+
+            rms = {channel: over_seeds_of([pooled(name, pair) for name in seeds]) for channel, pair in channels.items()}
+            pd_rms = {channel: pooled(pd_name, pair) for channel, pair in channels.items()}
             verdict["tracks_biased_sensor_no_worse_than_pd"] = {
                 "rms_error_deg": rms,
                 "pd_rms_error_deg": pd_rms,
+                "cases_rms_error_deg": {case: over_seeds(case, seeds, "rms_error_deg") for case in present},
+                "cases_pd_rms_error_deg": {case: mean_of(case, pd_name, "rms_error_deg") for case in present},
                 "holds": None
                 if any(math.isnan(value) for value in pd_rms.values())
-                else all(rms[case] <= pd_rms[case] for case in present),  # nan (a seed never held it) compares False
+                else all(rms[channel] <= pd_rms[channel] for channel in channels),  # nan (a seed never held it) is False
             }
         steps = [case for case in EFFORT_STEPS if case in cases]
         if pd_name is not None and len(steps) > 1:
@@ -638,10 +656,23 @@ def verdicts_markdown(verdicts: dict[str, dict[str, Any]], split_name: str = "te
         if "tracks_biased_sensor_no_worse_than_pd" in verdict:
             bias = verdict["tracks_biased_sensor_no_worse_than_pd"]
             text = "; ".join(
-                f"{case.removeprefix('test/')}: RMS {rms:.3f} against PD's {bias['pd_rms_error_deg'][case]:.3f} deg"
-                for case, rms in bias["rms_error_deg"].items()
+                f"{channel}: RMS {rms:.3f} against PD's {bias['pd_rms_error_deg'][channel]:.3f} deg ("
+                + ", ".join(
+                    f"{case.removeprefix('test/')}: {bias['cases_rms_error_deg'][case]:.3f} against"
+                    f" {bias['cases_pd_rms_error_deg'][case]:.3f}"
+                    for case in BIASED_SENSOR[channel]
+                )
+                + ")"
+                for channel, rms in bias["rms_error_deg"].items()
             )
-            rows.append(("tracks a biased sensor no worse than PD", text, bias["holds"]))
+            rows.append(
+                (
+                    "tracks a biased sensor no worse than PD (per channel, the RMS error pooled over the bias's two"
+                    " signs: sqrt of the mean of their squares; IQM over seeds)",
+                    text,
+                    bias["holds"],
+                )
+            )
         if "effort_scales_with_command" in verdict:
             effort = verdict["effort_scales_with_command"]
             text = ", ".join(
@@ -795,8 +826,9 @@ symmetry (-2, -4 deg). All other test cases lie outside it:
 - sensor placement: gyros at 12, 17 and 25 m, where the bending modes' slopes, and so the phase
   of the bending the gyros feed back, differ from 21.5 m;
 - turbulence of sigma_w 3.5 m/s (between moderate and severe) and 9 m/s (1.5x severe);
-- sensor errors, channel by channel: a 0.5 deg angle bias (misalignment), a 0.1 deg/s rate bias
-  (gyro drift), 0.1 deg angle noise and 0.1 deg/s rate noise;
+- sensor errors, channel by channel: a 0.5 deg angle bias (misalignment) and a 0.1 deg/s rate
+  bias (gyro drift), each of either sign (a designer does not know which; RL's bias check reads
+  the two together), 0.1 deg angle noise and 0.1 deg/s rate noise;
 - model error: a dispersion pool of other draws (seed 101) and one 1.5x wider (seed 202), each
   with the nominal model as member 0;
 - the actuator: a 30 deg/s rate limit (nominal 100 deg/s) with a 4 deg step, so the limit is reached.

@@ -228,11 +228,14 @@ def _verdict_results(**change) -> dict:
     seeds that meets every check; ``change`` spoils one thing: ``fail`` (one RL episode of fig15
     fails in each of the first ``fail_seeds`` seeds, default 1), ``score`` (RL's per-episode
     score), ``rms`` (RL's RMS error), ``moments`` (RL's peak moment on the 0.5, 1, 2 and 4 deg
-    steps), ``never`` (seed 2 holds no episode of the angle-bias case), ``pd_never`` (PD holds
-    no episode of it), ``seeds``."""
+    steps), ``rms_signs`` (RL's RMS error on the +, then the - bias case of each channel, in
+    place of ``rms``), ``never`` (seed 2 holds no episode of the +0.5 deg angle-bias case),
+    ``pd_never`` (PD holds no episode of it), ``seeds``."""
     from baselines.benchmark import BIASED_SENSOR, EFFORT_STEPS
 
-    cases = [*EFFORT_STEPS, *BIASED_SENSOR]
+    biased = [case for pair in BIASED_SENSOR.values() for case in pair]
+    first_biased = biased[0]
+    cases = [*EFFORT_STEPS, *biased]
     seeds = [f"RL (PPO) seed {k}" for k in range(change.get("seeds", 3))]
     rng = np.random.default_rng(1)
 
@@ -252,13 +255,14 @@ def _verdict_results(**change) -> dict:
     pd_moments, rl_moments = [2e3, 4e3, 8e3, 1e4], change.get("moments", [1e3, 2e3, 3e3, 5e3])
     scenarios = {}
     for i, case in enumerate(cases):
-        pd_held = 0 if change.get("pd_never") and case == BIASED_SENSOR[0] else 20
+        pd_held = 0 if change.get("pd_never") and case == first_biased else 20
         scenarios[case] = {"PD (paper, Kp 2.8, Kd 0.9 s)": entry(pd_held, 0.09, 0.5, pd_moments[i] if i < 4 else 5e3)}
         for k, seed in enumerate(seeds):
             held = 19 if change.get("fail") and case == "test/fig15" and k < change.get("fail_seeds", 1) else 20
-            held = 0 if change.get("never") and case == BIASED_SENSOR[0] and k == 2 else held
+            held = 0 if change.get("never") and case == first_biased and k == 2 else held
             moment = rl_moments[i] if i < 4 else 5e3
-            scenarios[case][seed] = entry(held, change.get("score", 0.05), change.get("rms", 0.45), moment)
+            rms = change["rms_signs"][(i - 4) % 2] if "rms_signs" in change and i >= 4 else change.get("rms", 0.45)
+            scenarios[case][seed] = entry(held, change.get("score", 0.05), rms, moment)
     return {
         "splits": {"test": cases},
         "scenarios": scenarios,
@@ -287,6 +291,10 @@ CHECKS = (
         ({"never": True, "seeds": 5}, {"tracks_biased_sensor_no_worse_than_pd"}, set()),
         ({"score": 0.09}, {"scores_better_than_best_classical"}, set()),  # as good as PD: intervals overlap
         ({"rms": 0.55}, {"tracks_biased_sensor_no_worse_than_pd"}, set()),
+        # worse than PD (0.5) on the + bias, better on the -: pooled sqrt((0.55^2 + 0.40^2) / 2) = 0.481 holds
+        ({"rms_signs": (0.55, 0.40)}, set(), set()),
+        # pooled sqrt((0.55^2 + 0.46^2) / 2) = 0.507 does not, though the - sign alone is better than PD's
+        ({"rms_signs": (0.55, 0.46)}, {"tracks_biased_sensor_no_worse_than_pd"}, set()),
         ({"moments": [1e3, 3e3, 2e3, 5e3]}, {"effort_scales_with_command"}, set()),  # not rising
         ({"moments": [2.5e3, 3e3, 4e3, 5e3]}, {"effort_scales_with_command"}, set()),  # above PD at 0.5 deg
         # a seed that never held a case PD holds: check 1 says so, and check 3 has no RMS for it

@@ -31,7 +31,8 @@ TEST_NAMES = [
     "fig8", "fig9", "fig10", "fig13", "fig15",
     "step +0.5 deg", "step +1 deg", "step +4 deg", "step +5 deg", "step -2 deg", "step -4 deg",
     "ramp 2 deg/s to 4 deg", "doublet +/-2 deg", "gyro@12m", "gyro@17m", "gyro@25m", "sigma_w 3.5 m/s", "sigma_w 9 m/s",
-    "angle bias 0.5 deg", "rate bias 0.1 deg/s", "angle noise 0.1 deg", "rate noise 0.1 deg/s",
+    "angle bias 0.5 deg", "angle bias -0.5 deg", "rate bias 0.1 deg/s", "rate bias -0.1 deg/s",
+    "angle noise 0.1 deg", "rate noise 0.1 deg/s",
     "dispersion, unseen pool", "dispersion x1.5",
     "rate limit 30 deg/s, 4 deg step",
 ]  # fmt: skip

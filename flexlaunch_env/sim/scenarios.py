@@ -176,8 +176,10 @@ def _test_cases() -> dict[str, dict[str, Any]]:
         cases[f"gyro@{station:g}m"] = {**_BASE, "x_gyro_m": station}
     for sigma in (3.5, 9.0):
         cases[f"sigma_w {sigma:g} m/s"] = {**_BASE, "turbulence": sigma}
-    cases["angle bias 0.5 deg"] = {**_BASE, "sensor_angle_bias_rad": math.radians(0.5)}
-    cases["rate bias 0.1 deg/s"] = {**_BASE, "sensor_rate_bias_rad_s": math.radians(0.1)}
+    for sign in (1.0, -1.0):  # a bias of either sign: the designer does not know which (benchmark.BIASED_SENSOR)
+        cases[f"angle bias {sign * 0.5:g} deg"] = {**_BASE, "sensor_angle_bias_rad": math.radians(sign * 0.5)}
+    for sign in (1.0, -1.0):
+        cases[f"rate bias {sign * 0.1:g} deg/s"] = {**_BASE, "sensor_rate_bias_rad_s": math.radians(sign * 0.1)}
     cases["angle noise 0.1 deg"] = {**_BASE, "sensor_angle_noise_rad": math.radians(0.1)}
     cases["rate noise 0.1 deg/s"] = {**_BASE, "sensor_rate_noise_rad_s": math.radians(0.1)}
     cases["dispersion, unseen pool"] = {**_BASE, "dispersion": 1.0, "dispersion_seed": 101}
