@@ -636,6 +636,8 @@ VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {
     "ppo_integral_gsde4": STAIRCASES,
     "ppo_integral": STAIRCASES,
     "ppo_actuator10": STAIRCASES,
+    "ppo_caps_t": STAIRCASES,
+    "ppo_rate1": STAIRCASES,
 }
 ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the env options alone
 # The configs shipped before the frame tail (16 and 48 frames): they differ from today's in the
@@ -652,6 +654,8 @@ INTEGRAL_ERA = (
     "ppo_integral_gsde4",
     "ppo_integral",
     "ppo_actuator10",
+    "ppo_caps_t",
+    "ppo_rate1",
 )
 # tried on today's history (the frame tail, PPO's at SHORT_TAIL's length): compared with today's
 # config as it is; the integral's era and the pilot just before it

@@ -3,9 +3,11 @@
 # w (M_e / 10 kN m)^2), in the training envs only; validation, and every choice between runs,
 # still scores the env's cost. Why: on the test split the shipped seeds' peak actuator moment on
 # the 0.5 deg step is 3.17 kN m against PD's 2.48 (the effort check fails), and 3.17 on the 1 deg
-# step too: the peak is the gust response of the moderate turbulence those cases fly in, not the
-# command's. The score check passes with room (IQM 0.064 against PD's 0.102), so some tracking
-# can be traded for a gentler gust response. 2.5 times the weight: a first try, not a tuned value.
+# step too: the peak was read then as the gust response of the moderate turbulence those cases
+# fly in, not the command's (wrong: it is a 50 Hz chatter at small commands, there without
+# turbulence too; variants/ppo_caps_t.yaml). The score check passes with room (IQM 0.064
+# against PD's 0.102), so some tracking can be traded for a gentler actuator. 2.5 times the
+# weight: a first try, not a tuned value.
 # The rule, fixed before its runs: seeds 0-4, decided by select.choose_config against ppo.yaml's
 # five seeds on validation (which scores the env's cost, weight 4).
 # Measured: 190 against 198, four precise plants against seven: ppo.yaml stays (training/runs/README.md).
