@@ -290,10 +290,11 @@ def test_config_validation(tmp_path):
 def test_shipped_policy_flies_the_paper_step():
     """The shipped policy (the run of five the validation rule ships, FlexLaunch-v2, 60 s episodes)
     holds the paper's 2 deg step with gyros and spring-mass sloshing, no turbulence, for 10 s
-    (measured: within 0.117 deg over the last 3 s, 0.112 over the last 10 of 60 s; with the 0.48 s
-    tail 0.130, closing to 0.033; the frame tail without the integral 0.31, growing to 0.42 by
-    60 s; 48 frames 0.36; 16 frames 0.06), and each env of a batch gets the action it
-    would get alone, to float32 round-off (its history is per env)."""
+    (measured: within 0.177 deg over the last 3 s, still closing, 0.034 over the last 10 of 60 s;
+    the previous config's seed 1 0.117, then 0.112; with the 0.48 s tail 0.130, closing to 0.033;
+    the frame tail without the integral 0.31, growing to 0.42 by 60 s; 48 frames 0.36; 16 frames
+    0.06), and each env of a batch gets the action it would get alone, to float32 round-off (its
+    history is per env)."""
     from flexlaunch_env.env import FlexLaunchVectorEnv
 
     policy = SB3Policy.load(SHIPPED_POLICY)
@@ -309,32 +310,62 @@ def test_shipped_policy_flies_the_paper_step():
         observation, _, terminated, _, info = env.step(action)
         assert not terminated.any()
         theta_deg.append(np.degrees(info["theta_rad"]))
-    assert np.max(np.abs(np.array(theta_deg[-300:]) - 2.0)) < 0.13
+    assert np.max(np.abs(np.array(theta_deg[-300:]) - 2.0)) < 0.19
 
 
 def test_settled_errors_measure_the_limit_cycle_on_calm_train_cases():
     """Protects ``select.settled_errors``, the validation report that sees a limit cycle (the
     validation mean cannot): one flight per calm plant of the train split's matrix, and on the gyro
     + spring-mass plant the shipped policy's largest error at any step of the last 3 of 10 s is
-    the 0.117 deg that test_shipped_policy_flies_the_paper_step measures step by step on fig15_calm
-    (the same plant and step; 0.112 deg over the last 10 of 60 s). ``settled_motion``
+    the 0.177 deg that test_shipped_policy_flies_the_paper_step measures step by step on fig15_calm
+    (the same plant and step; 0.034 deg over the last 10 of 60 s). ``settled_motion``
     gives the same errors and names the cycle's frequency and actuator moment."""
     from flexlaunch_env.sim.scenarios import matrix_cases
     from training.select import settled_errors, settled_motion
 
     errors = settled_errors(SHIPPED_POLICY.parent, horizon_s=10.0, last_s=3.0)
     assert list(errors) == [name for name, options in matrix_cases().items() if options["turbulence"] == "none"]
-    assert errors["flexible+slosh(spring-mass)/gyro@21.5m/none"] == pytest.approx(0.117, abs=0.003)
+    assert errors["flexible+slosh(spring-mass)/gyro@21.5m/none"] == pytest.approx(0.177, abs=0.003)
     # the motion report: the same errors, and the cycle the shipped policy holds on the paper's
-    # sloshing with gyros (0.7-1 Hz at this window's 1/3 Hz resolution; 0.59 kN m RMS)
+    # sloshing with gyros (0.67 Hz at this window's 1/3 Hz resolution; 0.9 kN m RMS)
     motion = settled_motion(SHIPPED_POLICY.parent, horizon_s=10.0, last_s=3.0)
     assert {name: item.error_deg for name, item in motion.items()} == errors
     cycling = motion["flexible+slosh(paper)/gyro@21.5m/none"]
-    assert 2.0 / 3.0 <= cycling.cycle_hz <= 4.0 / 3.0 and cycling.moment_rms_kn_m == pytest.approx(0.59, abs=0.005)
-    assert cycling.describe() == f"0.724 deg, {cycling.cycle_hz:.2g} Hz, 0.59 kN m"
-    assert motion["rigid/ideal/none"].describe() == "0.122 deg"
+    assert 0.5 <= cycling.cycle_hz <= 1.0 and cycling.moment_rms_kn_m == pytest.approx(0.905, abs=0.005)
+    assert cycling.describe() == "1.26 deg, 0.67 Hz, 0.9 kN m"
+    assert motion["rigid/ideal/none"].describe() == "0.149 deg"
     with pytest.raises(ValueError, match=r"last_s = 12 s must lie in \(0, horizon_s = 10\] s"):
         settled_errors(SHIPPED_POLICY.parent, horizon_s=10.0, last_s=12.0)
+
+
+def test_shipped_policy_holds_a_small_command_without_chatter():
+    """Protects the fix of the previous config's 50 Hz chatter: its shipped seed's action
+    alternated sign every step at a 0 or 0.5 deg command (lag-1 autocorrelation -0.97 to -1.00,
+    2.4 kN m RMS of actuator moment through the servo), which its 2 deg settled report could not
+    see. The shipped policy, at a 0 deg command on the default plant without turbulence, moves
+    its action by under 0.02 of full scale a step (measured 0.004) and keeps it correlated from
+    step to step (measured 0.99); on a 0.5 deg step it is still (actuator-moment RMS below
+    ``CYCLE_MOMENT_KN_M`` over the last 10 of 60 s) on seven of the eight calm train plants,
+    all but the paper's sloshing with gyros, where it cycles (measured: 1.4 deg, 0.4 Hz, 0.96 kN m)."""
+    import gymnasium as gym
+
+    from training.select import CYCLE_MOMENT_KN_M, settled_motion
+
+    policy = SB3Policy.load(SHIPPED_POLICY)
+    env = gym.make("FlexLaunch-v2", turbulence="none", pitch_command_deg=0.0, episode_length_s=20.0)
+    observation, _ = env.reset(seed=0)
+    state, actions = None, []
+    for _ in range(2000):
+        action, state = policy.predict(observation, state)
+        observation, _, terminated, _, _ = env.step(action)
+        actions.append(float(action[0]))
+        assert not terminated
+    settled = np.array(actions[1000:])
+    assert np.mean(np.abs(np.diff(settled))) < 0.02
+    assert np.corrcoef(settled[1:], settled[:-1])[0, 1] > 0.5
+    motion = settled_motion(SHIPPED_POLICY.parent, step_deg=0.5)
+    moving = {name for name, item in motion.items() if not item.moment_rms_kn_m < CYCLE_MOMENT_KN_M}
+    assert moving == {"flexible+slosh(paper)/gyro@21.5m/none"}
 
 
 def test_the_dominant_frequency_is_the_periodogram_peak():
@@ -637,9 +668,14 @@ VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {
     "ppo_integral": STAIRCASES,
     "ppo_actuator10": STAIRCASES,
     "ppo_caps_t": STAIRCASES,
-    "ppo_rate1": STAIRCASES,
+    "ppo_integral_tail2s": STAIRCASES,
 }
 ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the env options alone
+# Every variant trained on the env's own cost (no training_reward_weights) is compared with today's
+# config without its training weights (PPO's action-rate weight came after them), but these,
+# compared with it as it is: the config it replaced (the weight is their one difference) and
+# the other weight tried
+OWN_TRAINING_WEIGHTS = ("ppo_integral_tail2s", "ppo_actuator10")
 # The configs shipped before the frame tail (16 and 48 frames): they differ from today's in the
 # history alone; every other variant was tried with 16 frames and no tail,
 # so it is compared with today's at that history.
@@ -655,7 +691,7 @@ INTEGRAL_ERA = (
     "ppo_integral",
     "ppo_actuator10",
     "ppo_caps_t",
-    "ppo_rate1",
+    "ppo_integral_tail2s",
 )
 # tried on today's history (the frame tail, PPO's at SHORT_TAIL's length): compared with today's
 # config as it is; the integral's era and the pilot just before it
@@ -695,6 +731,8 @@ def test_tried_variants_still_load(path):
         shipped = {**shipped, "error_integral": None}
     if path.stem in SHORT_TAIL:
         shipped = {**shipped, "frame_tail": TAIL_WHEN_TRIED}
+    if path.stem not in OWN_TRAINING_WEIGHTS:
+        shipped = {**shipped, "training_reward_weights": None}
     options = VARIANTS_ON_TODAYS_SPLIT.get(path.stem, {"random_step_max_deg": 4.0})
     assert variant["env_kwargs"] == {**ONE_STEP, **options}
     assert validation_episode_steps(variant) == validation_episode_steps(shipped)  # no error: its metadata can be written

@@ -7,11 +7,16 @@
 # The policy sees the last 16 sensed observations and 16 older ones, 10 steps apart, back to
 # 1.76 s (frame_tail; training.policy.history_frames), each with the running integral of the
 # pitch error (error_integral; training.policy.check_error_integral): 32 frames of 5, 160
-# inputs. Trained as variants/ppo_integral_tail2s.yaml (git history: the parent of the commit
-# that shipped it), against the limit cycles select --settled names (a 0.48 s tail holds less
-# than half a period of a 0.9 Hz cycle); chosen over the 0.48 s tail (variants/ppo_integral.yaml,
-# its runs in git at d3d007a) on validation by select.choose_config: mean 198 against 191, inside the
-# 10 % slack, seven precise plants against six (training/runs/README.md).
+# inputs. The training envs weigh the action's rate ten times the env's weight
+# (training_reward_weights {rate: 1.0}, RewardWeights: w (a - a_prev)^2; validation, and so
+# every choice between runs, scores the env's own cost), against the 50 Hz chatter the
+# previous config's seeds held at small commands (period 2: seed 1's action alternated sign
+# every step at 0 and 0.5 deg, 2.4 kN m RMS of actuator moment; select --settled --step-deg 0.5).
+# Trained as variants/ppo_rate1.yaml (git history: the parent of the commit that shipped it);
+# chosen over the previous config (variants/ppo_integral_tail2s.yaml, its runs in git at
+# e77c484) on validation by select.choose_config on (mean, still plants at 0.5 deg, precise
+# plants at 2 deg), fixed before the runs: 187 against 198, seven still plants against none,
+# seven precise plants each (training/runs/README.md).
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
@@ -23,6 +28,7 @@ FlexLaunch-v2:
   frame_tail: {frames: 16, every: 10}  # then every 10th frame back to 176 steps (1.76 s; variants/ppo_integral.yaml: 8 every 4, 0.48 s)
   error_integral: {time_s: 2.0, limit: 3.0}  # z += (error / 2 deg) dt / 2 s, clipped at +/-3 (12 deg s; anti-windup)
   dispersion: 1.0
+  training_reward_weights: {rate: 1.0}  # the training envs' action-rate weight (env: 0.1); validation keeps the env's
   env_kwargs: {episode_length_s: 60.0, random_step_every_s: 10.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
   policy: MlpPolicy
   policy_kwargs:

@@ -1,6 +1,6 @@
 # The shipped ppo.yaml (1.76 s history, error integral) with CAPS's temporal smoothness term
 # only (training/caps.py: lambda_T 1, lambda_S 0; the phase has an Adam of its own, so with one
-# term its weight sets no scale, only its direction). Why: off the 2 deg step the shipped policy
+# term its weight sets no scale, only its direction). Why: off the 2 deg step the then shipped policy
 # chatters. With a 0 or 0.5 deg command and no turbulence, seed 1's action alternates sign every
 # step (period 2, 50 Hz; lag-1 autocorrelation -0.97 to -1.00, std 0.46-0.52 of full scale, also
 # with its sampled actions), and seeds 0 and 4 do the same at 0.5 deg. Through the servo that is

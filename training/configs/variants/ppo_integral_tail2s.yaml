@@ -1,11 +1,15 @@
-# The shipped ppo.yaml (1.76 s history, error integral) trained on a heavier action-rate weight:
-# training_reward_weights {rate: 1.0} in place of the env's 0.1 (RewardWeights: w (a - a_prev)^2),
-# in the training envs only; validation, and every choice between runs, still scores the env's
-# cost. Why: off the 2 deg step the shipped policy chatters at 50 Hz (period 2; see
-# variants/ppo_caps_t.yaml), a jump of 0.8-1.0 of full scale every step, which the env's weight
-# prices at 0.1 x 0.9 = 0.09 a step against the exploration noise's 0.1 x 2 sigma^2 = 0.005 at
-# the final sigma 0.15. Ten times the weight: a first try, not a tuned value.
-# The rules, fixed before its runs: as variants/ppo_caps_t.yaml's.
+# PPO with the 1.76 s history and the error integral on the env's own cost: shipped as ppo.yaml
+# until the action-rate weight (its runs are in git at e77c484, training/runs/ppo_seed0..4).
+# Trained on the randomised mixture of flexlaunch_env/sim/scenarios.py (training_mixture: the 24
+# benchmark cases x envs_per_scenario, random steps of up to +/-6 deg: TRAINING_DISTRIBUTION),
+# commanded as random staircases: a new random level every 10 s (random_step_every_s).
+# The policy sees the last 16 sensed observations and 16 older ones, 10 steps apart, back to
+# 1.76 s (frame_tail), each with the running integral of the pitch error (error_integral): 32
+# frames of 5, 160 inputs. Chosen over the 0.48 s tail (variants/ppo_integral.yaml, its runs in
+# git at d3d007a) on validation by select.choose_config: mean 198 against 191, inside the 10 %
+# slack, seven precise plants against six. Replaced by ppo.yaml (training_reward_weights
+# {rate: 1.0}): three of its five seeds chatter at 50 Hz at small commands (seed 1, which
+# shipped, at 0 and 0.5 deg), 0 still plants at a 0.5 deg step against 7 (training/runs/README.md).
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
@@ -17,7 +21,6 @@ FlexLaunch-v2:
   frame_tail: {frames: 16, every: 10}  # then every 10th frame back to 176 steps (1.76 s; variants/ppo_integral.yaml: 8 every 4, 0.48 s)
   error_integral: {time_s: 2.0, limit: 3.0}  # z += (error / 2 deg) dt / 2 s, clipped at +/-3 (12 deg s; anti-windup)
   dispersion: 1.0
-  training_reward_weights: {rate: 1.0}  # the training envs' action-rate weight (env: 0.1); validation keeps the env's
   env_kwargs: {episode_length_s: 60.0, random_step_every_s: 10.0}  # 60 s episodes: 10 s hid divergence at 40 s (issue #14)
   policy: MlpPolicy
   policy_kwargs:
