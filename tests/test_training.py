@@ -669,13 +669,14 @@ VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {
     "ppo_actuator10": STAIRCASES,
     "ppo_caps_t": STAIRCASES,
     "ppo_integral_tail2s": STAIRCASES,
+    "sac_tail2s_rate1": STAIRCASES,
 }
 ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the env options alone
 # Every variant trained on the env's own cost (no training_reward_weights) is compared with today's
 # config without its training weights (PPO's action-rate weight came after them), but these,
 # compared with it as it is: the config it replaced (the weight is their one difference) and
 # the other weight tried
-OWN_TRAINING_WEIGHTS = ("ppo_integral_tail2s", "ppo_actuator10")
+OWN_TRAINING_WEIGHTS = ("ppo_integral_tail2s", "ppo_actuator10", "sac_tail2s_rate1")
 # The configs shipped before the frame tail (16 and 48 frames): they differ from today's in the
 # history alone; every other variant was tried with 16 frames and no tail,
 # so it is compared with today's at that history.
@@ -692,6 +693,7 @@ INTEGRAL_ERA = (
     "ppo_actuator10",
     "ppo_caps_t",
     "ppo_integral_tail2s",
+    "sac_tail2s_rate1",
 )
 # tried on today's history (the frame tail, PPO's at SHORT_TAIL's length): compared with today's
 # config as it is; the integral's era and the pilot just before it
@@ -701,6 +703,7 @@ HISTORY_VARIANTS = (
     "ppo_tail",
     "sac_integral",
     "ppo_integral",
+    "sac_tail2s_rate1",
 )  # those that change what the policy reads
 # PPO variants tried on the 0.48 s tail (8 frames every 4) before the 1.76 s one shipped: compared
 # with today's config at that tail (variants/ppo_integral.yaml is the 0.48 s tail itself)
