@@ -916,27 +916,20 @@ def test_select_command_refuses_episodes_without_revalidate(capsys):
     error, not ignored; a path that is not a finished run is named before anything is flown."""
     from training.select import main as select_main
 
-    with pytest.raises(SystemExit) as raised:
-        select_main(["--episodes", "3", "training/runs/ppo_seed0"])
-    assert raised.value.code == 2 and "--episodes goes with --revalidate" in capsys.readouterr().err
-    with pytest.raises(SystemExit) as raised:
-        select_main(["--config", "training/configs/ppo.yaml", "training/runs/ppo_seed0"])
-    assert raised.value.code == 2 and "--config goes with --revalidate" in capsys.readouterr().err
-    with pytest.raises(SystemExit) as raised:
-        select_main(["--revalidate", "--episodes", "0", "training/runs/ppo_seed0"])
-    assert raised.value.code == 2 and "must be a positive integer, got 0" in capsys.readouterr().err
-    with pytest.raises(SystemExit) as raised:
-        select_main(["--settled", "--revalidate", "training/runs/ppo_seed0"])
-    assert raised.value.code == 2 and "--settled and --revalidate are two reports" in capsys.readouterr().err
-    with pytest.raises(SystemExit) as raised:
-        select_main(["--step-deg", "0.5", "training/runs/ppo_seed0"])
-    assert raised.value.code == 2 and "--step-deg goes with --settled" in capsys.readouterr().err
-    with pytest.raises(SystemExit) as raised:
-        select_main(["--settled", "--step-deg", "9", "training/runs/ppo_seed0"])
-    assert raised.value.code == 2 and "must be a number in [-6, 6] deg, got 9.0" in capsys.readouterr().err
-    with pytest.raises(SystemExit) as raised:  # a file or an unfinished run, not a traceback
-        select_main(["training/runs/ppo_seed0", "training/runs/README.md"])
-    assert raised.value.code == 2 and "README.md is not a finished flexlaunch train run" in capsys.readouterr().err
+    run = "training/runs/ppo_seed0"
+    refused = [
+        (["--episodes", "3", run], "--episodes goes with --revalidate"),
+        (["--config", "training/configs/ppo.yaml", run], "--config goes with --revalidate"),
+        (["--revalidate", "--episodes", "0", run], "must be a positive integer, got 0"),
+        (["--settled", "--revalidate", run], "--settled and --revalidate are two reports"),
+        (["--step-deg", "0.5", run], "--step-deg goes with --settled"),
+        (["--settled", "--step-deg", "9", run], "must be a number in [-6, 6] deg, got 9.0"),
+        ([run, "training/runs/README.md"], "README.md is not a finished flexlaunch train run"),  # not a traceback
+    ]
+    for arguments, message in refused:
+        with pytest.raises(SystemExit) as raised:
+            select_main(arguments)
+        assert raised.value.code == 2 and message in capsys.readouterr().err, arguments
 
 
 def test_committed_runs_record_the_digest_of_todays_config():
