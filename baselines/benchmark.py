@@ -479,10 +479,14 @@ EFFORT_STEPS = ("test/step +0.5 deg", "test/step +1 deg", "test/fig15", "test/st
 # designer does not know a bias's sign, and one sign alone ranks laws by the sign of their step
 # response's residual error. On the +0.5 deg angle bias PD's 60 s RMS (0.527 deg) is below its
 # own settled error (0.571: the bias plus its proportional droop, 4.75 % of the sensed 1.5 deg),
-# because it creeps slowly to it and spends most of the episode below it; with -0.5 deg the same
-# creep puts it above (0.577, settled -0.381). A law with integral action settles to the bias
-# itself on both signs. Per channel the RMS pooled over both signs: sqrt of the mean of the two
-# cases' squared mean RMS (both cases fly the same episodes).
+# because after its overshoot it creeps slowly to it and spends most of the episode below it;
+# with -0.5 deg the same creep puts it above (0.577, settled -0.381). Per channel the RMS pooled
+# over both signs: sqrt of the mean of the two cases' squared mean RMS (both cases fly the same
+# episodes). Pooling removes the sign's luck, not every advantage: with the 2 deg command a law
+# that settles a fraction d short of its sensed command settles at 0.5 + 1.5 d and
+# -(0.5 - 2.5 d) deg, pooled sqrt((0.5 - d + 8.5 d^2) / 2), lowest at d = 1/17 (0.485 deg);
+# PD's d = 4.75 % gives 0.486 settled, while a law with integral action settles to the bias
+# itself, 0.5 deg, on both signs.
 BIASED_SENSOR = {
     "angle bias +/-0.5 deg": ("test/angle bias 0.5 deg", "test/angle bias -0.5 deg"),
     "rate bias +/-0.1 deg/s": ("test/rate bias 0.1 deg/s", "test/rate bias -0.1 deg/s"),
@@ -578,8 +582,9 @@ def rl_verdicts(results: dict[str, Any], split_name: str = "test") -> dict[str, 
                 "holds": bool(apart) if len(seeds) >= MIN_SEEDS_FOR_A_VERDICT else None,
             },
         }
-        channels = {channel: pair for channel, pair in BIASED_SENSOR.items() if all(case in cases for case in pair)}
-        if pd_name is not None and channels:
+        flown = {channel: pair for channel, pair in BIASED_SENSOR.items() if any(case in cases for case in pair)}
+        channels = {channel: pair for channel, pair in flown.items() if all(case in cases for case in pair)}
+        if pd_name is not None and flown:
             present = [case for pair in channels.values() for case in pair]
 
             def pooled(name: str, pair: tuple[str, str]) -> float:  # nan if either case has no successful episode
@@ -592,8 +597,9 @@ def rl_verdicts(results: dict[str, Any], split_name: str = "test") -> dict[str, 
                 "pd_rms_error_deg": pd_rms,
                 "cases_rms_error_deg": {case: over_seeds(case, seeds, "rms_error_deg") for case in present},
                 "cases_pd_rms_error_deg": {case: mean_of(case, pd_name, "rms_error_deg") for case in present},
-                "holds": None
-                if any(math.isnan(value) for value in pd_rms.values())
+                "missing_cases": sorted(case for pair in flown.values() for case in pair if case not in cases),
+                "holds": None  # a channel flown with one sign only, or PD never holding a case, decides nothing
+                if len(channels) < len(flown) or any(math.isnan(value) for value in pd_rms.values())
                 else all(rms[channel] <= pd_rms[channel] for channel in channels),  # nan (a seed never held it) is False
             }
         steps = [case for case in EFFORT_STEPS if case in cases]
@@ -655,21 +661,15 @@ def verdicts_markdown(verdicts: dict[str, dict[str, Any]], split_name: str = "te
         )
         if "tracks_biased_sensor_no_worse_than_pd" in verdict:
             bias = verdict["tracks_biased_sensor_no_worse_than_pd"]
-            text = "; ".join(
-                f"{channel}: RMS {rms:.3f} against PD's {bias['pd_rms_error_deg'][channel]:.3f} deg ("
-                + ", ".join(
-                    f"{case.removeprefix('test/')}: {bias['cases_rms_error_deg'][case]:.3f} against"
-                    f" {bias['cases_pd_rms_error_deg'][case]:.3f}"
-                    for case in BIASED_SENSOR[channel]
-                )
-                + ")"
-                for channel, rms in bias["rms_error_deg"].items()
-            )
+            pooled = "cases_rms_error_deg" in bias  # a result from before the pooled check: its own label
             rows.append(
                 (
                     "tracks a biased sensor no worse than PD (per channel, the RMS error pooled over the bias's two"
-                    " signs: sqrt of the mean of their squares; IQM over seeds)",
-                    text,
+                    " signs: sqrt of the mean of their squares, per seed, then the IQM over seeds; in brackets each"
+                    " sign's own IQM over seeds)"
+                    if pooled
+                    else "tracks a biased sensor no worse than PD (each case)",
+                    _bias_text(bias),
                     bias["holds"],
                 )
             )
@@ -692,6 +692,33 @@ def verdicts_markdown(verdicts: dict[str, dict[str, Any]], split_name: str = "te
             shown = "not evaluable here" if holds is None else ("yes" if holds else "NO")
             lines.append(f"| {group} | {check} | {measured} | {shown} |")
     return [*lines, ""]
+
+
+def _bias_text(bias: dict[str, Any]) -> str:
+    """The biased-sensor check's measurements as one table cell. A result written before the
+    check pooled the two signs (its ``rms_error_deg`` keyed by case) reads as it was written."""
+
+    def deg(value: float | None) -> str:
+        return "n/a" if value is None or not math.isfinite(value) else f"{value:.3f}"
+
+    if "cases_rms_error_deg" not in bias:
+        return "; ".join(
+            f"{case.removeprefix('test/')}: RMS {deg(rms)} against PD's {deg(bias['pd_rms_error_deg'].get(case))} deg"
+            for case, rms in bias["rms_error_deg"].items()
+        )
+    cells = []
+    for channel, rms in bias["rms_error_deg"].items():
+        signs = ", ".join(
+            f"{case.removeprefix('test/')}: {deg(bias['cases_rms_error_deg'][case])} against"
+            f" {deg(bias['cases_pd_rms_error_deg'][case])}"
+            for case in BIASED_SENSOR.get(channel, ())
+            if case in bias["cases_rms_error_deg"]
+        )
+        cells.append(f"{channel}: RMS {deg(rms)} against PD's {deg(bias['pd_rms_error_deg'][channel])} deg ({signs})")
+    missing = bias.get("missing_cases") or []
+    if missing:
+        cells.append(f"not flown: {', '.join(case.removeprefix('test/') for case in missing)}")
+    return "; ".join(cells)
 
 
 def observes(controller: Any) -> str:

@@ -229,13 +229,15 @@ def _verdict_results(**change) -> dict:
     fails in each of the first ``fail_seeds`` seeds, default 1), ``score`` (RL's per-episode
     score), ``rms`` (RL's RMS error), ``moments`` (RL's peak moment on the 0.5, 1, 2 and 4 deg
     steps), ``rms_signs`` (RL's RMS error on the +, then the - bias case of each channel, in
-    place of ``rms``), ``never`` (seed 2 holds no episode of the +0.5 deg angle-bias case),
+    place of ``rms``), ``one_sign`` (the -0.5 deg angle bias left out of the split), ``never``
+    (seed 2 holds no episode of the +0.5 deg angle-bias case),
     ``pd_never`` (PD holds no episode of it), ``seeds``."""
     from baselines.benchmark import BIASED_SENSOR, EFFORT_STEPS
 
     biased = [case for pair in BIASED_SENSOR.values() for case in pair]
     first_biased = biased[0]
     cases = [*EFFORT_STEPS, *biased]
+    split_cases = [case for case in cases if not (change.get("one_sign") and case == biased[1])]
     seeds = [f"RL (PPO) seed {k}" for k in range(change.get("seeds", 3))]
     rng = np.random.default_rng(1)
 
@@ -264,11 +266,47 @@ def _verdict_results(**change) -> dict:
             rms = change["rms_signs"][(i - 4) % 2] if "rms_signs" in change and i >= 4 else change.get("rms", 0.45)
             scenarios[case][seed] = entry(held, change.get("score", 0.05), rms, moment)
     return {
-        "splits": {"test": cases},
+        "splits": {"test": split_cases},
         "scenarios": scenarios,
         "controllers": {name: {} for name in scenarios[cases[0]]},
         "algorithms": {"RL (PPO)": {"seeds": seeds}},
     }
+
+
+def test_the_verdicts_read_cases_the_test_split_holds():
+    """Protects the verdicts' case names (``EFFORT_STEPS``, ``BIASED_SENSOR``) against a renamed
+    scenario, which would make a check vanish from the table without an error; and the
+    biased-sensor pairs against a sign lost in the registry."""
+    from baselines.benchmark import BIASED_SENSOR, EFFORT_STEPS
+    from flexlaunch_env.sim.scenarios import split
+
+    test = split("test")
+    assert set(EFFORT_STEPS) <= set(test)
+    for plus, minus in BIASED_SENSOR.values():
+        assert {plus, minus} <= set(test)
+        (key,) = {key for key in test[plus] if "bias" in key}
+        assert test[plus][key] > 0.0 and test[minus][key] == -test[plus][key]
+
+
+def test_a_result_written_before_the_pooled_bias_check_still_renders():
+    """``verdicts_markdown`` reads a verdict stored by the one-sign check (its RMS keyed by case,
+    as in docs/benchmark.json before the pooled check) as it was written, not a KeyError."""
+    from baselines.benchmark import verdicts_markdown
+
+    verdict = rl_verdicts_of(_verdict_results())
+    verdict["tracks_biased_sensor_no_worse_than_pd"] = {
+        "rms_error_deg": {"test/angle bias 0.5 deg": 0.576, "test/rate bias 0.1 deg/s": None},
+        "pd_rms_error_deg": {"test/angle bias 0.5 deg": 0.527, "test/rate bias 0.1 deg/s": 0.225},
+        "holds": False,
+    }
+    text = "\n".join(verdicts_markdown({"RL (PPO)": verdict}))
+    assert "angle bias 0.5 deg: RMS 0.576 against PD's 0.527 deg; rate bias 0.1 deg/s: RMS n/a against PD's 0.225" in text
+
+
+def rl_verdicts_of(results: dict) -> dict:
+    from baselines.benchmark import rl_verdicts
+
+    return rl_verdicts(results)["RL (PPO)"]
 
 
 CHECKS = (
@@ -295,6 +333,10 @@ CHECKS = (
         ({"rms_signs": (0.55, 0.40)}, set(), set()),
         # pooled sqrt((0.55^2 + 0.46^2) / 2) = 0.507 does not, though the - sign alone is better than PD's
         ({"rms_signs": (0.55, 0.46)}, {"tracks_biased_sensor_no_worse_than_pd"}, set()),
+        # the mean of the two RMS, 0.495, would hold; pooled, sqrt((0.58^2 + 0.41^2) / 2) = 0.502, it does not
+        ({"rms_signs": (0.58, 0.41)}, {"tracks_biased_sensor_no_worse_than_pd"}, set()),
+        # the angle bias flown with one sign only: the check cannot decide
+        ({"one_sign": True}, set(), {"tracks_biased_sensor_no_worse_than_pd"}),
         ({"moments": [1e3, 3e3, 2e3, 5e3]}, {"effort_scales_with_command"}, set()),  # not rising
         ({"moments": [2.5e3, 3e3, 4e3, 5e3]}, {"effort_scales_with_command"}, set()),  # above PD at 0.5 deg
         # a seed that never held a case PD holds: check 1 says so, and check 3 has no RMS for it

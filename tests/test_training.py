@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ pytest.importorskip("stable_baselines3")
 from baselines.runner import SHIPPED_POLICY
 from flexlaunch_env.tools.cli import main
 from training.policy import SB3Policy
-from training.train import load_config, train, validation_cases_digest, validation_episode_steps
+from training.train import TRAINED_ON_KEYS, load_config, train, validation_cases_digest, validation_episode_steps
 
 CONFIGS = Path(__file__).resolve().parent.parent / "training" / "configs"
 TINY = {"ppo": {"n_steps": 16, "batch_size": 64, "n_epochs": 1}, "sac": {"learning_starts": 50, "batch_size": 32}}
@@ -458,7 +459,7 @@ def test_the_settled_check_flies_the_step_it_is_given():
 
     for bad in (6.5, -7.0, math.nan, math.inf, True, "1"):
         with pytest.raises(ValueError, match=r"must be a number in \[-6, 6\] deg"):
-            check_settled_step(bad)  # type: ignore[arg-type]
+            check_settled_step(bad)
     assert check_settled_step(-6) == -6.0
     small = controller_settled_motion(PDController(), horizon_s=10.0, last_s=2.0, step_deg=0.5)
     paper = controller_settled_motion(PDController(), horizon_s=10.0, last_s=2.0)
@@ -532,12 +533,19 @@ def test_an_interrupted_run_resumes_from_its_checkpoint(tmp_path, algo, smoothne
     path.write_text(yaml.safe_dump(document))
     with pytest.raises(ValueError, match=r"was trained reading .*'error_integral'.*resume it under its own config"):
         train(algo, path, 5, out, timesteps=600, progress=False, resume=True)
-    # nor under another training cost (training_reward_weights), which the observations cannot show
+    # nor under other training weights, which the observations cannot show
     document["FlexLaunch-v2"]["error_integral"] = original_integral
-    document["FlexLaunch-v2"]["training_reward_weights"] = {"rate": 1.0}
+    trained_on = document["FlexLaunch-v2"].get("training_reward_weights")  # PPO's {rate: 1.0}, SAC's none
+    document["FlexLaunch-v2"]["training_reward_weights"] = {"rate": 2.5}
     path.write_text(yaml.safe_dump(document))
-    with pytest.raises(ValueError, match=r"was trained reading .*'training_reward_weights': None.*\{'rate': 1.0\}"):
+    refusal = rf"was trained reading .*'training_reward_weights': {re.escape(repr(trained_on))}.*2\.5"
+    with pytest.raises(ValueError, match=refusal):
         train(algo, path, 5, out, timesteps=600, progress=False, resume=True)
+    # a record from before the trained-on keys holds the history alone: those go unchecked
+    record = out / "checkpoints" / "history.json"
+    history = {key: value for key, value in json.loads(record.read_text()).items() if key not in TRAINED_ON_KEYS}
+    record.write_text(json.dumps(history))
+    assert train(algo, path, 5, out, timesteps=700, progress=False, resume=True)["training_reward_weights"] == {"rate": 2.5}
 
 
 @pytest.mark.parametrize("value", ["0", "-5"])
@@ -674,8 +682,8 @@ VARIANTS_ON_TODAYS_SPLIT: dict[str, dict[str, float]] = {
 ENV_ONLY = ("ppo_single_step", "sac_single_step")  # variants that change the env options alone
 # Every variant trained on the env's own cost (no training_reward_weights) is compared with today's
 # config without its training weights (PPO's action-rate weight came after them), but these,
-# compared with it as it is: the config it replaced (the weight is their one difference) and
-# the other weight tried
+# compared with it as it is: the PPO config it replaced (the weight is their one difference), the
+# other PPO weight tried, and SAC's variant with a weight of its own (SAC ships none)
 OWN_TRAINING_WEIGHTS = ("ppo_integral_tail2s", "ppo_actuator10", "sac_tail2s_rate1")
 # The configs shipped before the frame tail (16 and 48 frames): they differ from today's in the
 # history alone; every other variant was tried with 16 frames and no tail,
@@ -720,8 +728,9 @@ GSDE = {name: ({"use_sde", "sde_sample_freq"}, "log_std_init") for name in ("ppo
 def test_tried_variants_still_load(path):
     """Each variant config recorded in training/configs/variants loads as it is (so the
     README's commands that retrain it still run) and differs from its shipped config in the
-    training reward, its scaling, the CAPS smoothness, the history, one hyperparameter or one
-    policy setting (gSDE: its two hyperparameters and the noise's initial log std), and in the env
+    training reward, its scaling, the CAPS smoothness, the training weights, the history, one
+    hyperparameter or one policy setting (gSDE: its two hyperparameters and the noise's initial
+    log std), one or several of these (sac_tail2s_rate1: the history and the weights), and in the env
     options of when it was tried (one step per episode of up to +/-4 deg before the split
     widened, so retraining it reproduces what the README records; today's steps with the
     options of VARIANTS_ON_TODAYS_SPLIT), nothing else; a ``steps_4deg`` variant, and those of

@@ -8,7 +8,8 @@ times its score), so the best model is the one of lowest mean validation score. 
 ships is the one whose best validation mean return is highest; its ``best_model.zip`` is the
 shipped policy. Ties go to the lower training seed. Between configs (runs of other histories,
 say), ``choose_config`` decides first, on the revalidated mean and the precision once settled
-(``precise_plants``). The test split plays no part.
+(``precise_plants``), and where a rule names them, the plants held without a limit cycle or
+chatter (``still_plants``). The test split plays no part.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import numpy as np
 
@@ -111,9 +112,10 @@ def settled_table(run_dirs: list[Path], step_deg: float | None = None) -> str:
         lines.append(f"| {run} | {training_seed(run)} | {' | '.join(cells)} |")
     errors = [{case: motion.error_deg for case, motion in motions.items()} for motions in rows.values()]
     moments = [{case: motion.moment_rms_kn_m for case, motion in motions.items()} for motions in rows.values()]
+    step = "the cases' 2 deg step" if step_deg is None else f"a {step_deg:g} deg step"
     lines.append(
-        f"\nas one config: {precise_plants(errors)} precise plants (median settled error <= {PRECISION_DEG:g} deg),"
-        f" {still_plants(moments)} still plants (median actuator-moment RMS < {CYCLE_MOMENT_KN_M:g} kN m)"
+        f"\nas one config, on {step}: {precise_plants(errors)} precise plants (median settled error <="
+        f" {PRECISION_DEG:g} deg), {still_plants(moments)} still plants (median actuator-moment RMS < {CYCLE_MOMENT_KN_M:g} kN m)"
     )
     return "\n".join(lines)
 
@@ -175,16 +177,24 @@ SETTLED_HORIZON_S, SETTLED_LAST_S = 60.0, 10.0
 PRECISION_DEG, MEAN_SCORE_SLACK = 0.15, 0.10
 
 
+def _plants_by_median(values_per_seed: list[dict[str, float]], what: str) -> dict[str, float]:
+    """Per calm plant, the median over seeds of a settled quantity (a failed seed's nan or inf
+    enters the median as the largest value); every seed must cover the same plants."""
+    if not values_per_seed:
+        raise ValueError(f"no seeds' settled {what} given")
+    plants = set(values_per_seed[0])
+    if any(set(values) != plants for values in values_per_seed):
+        raise ValueError(f"the seeds' settled {what} cover different plants")
+    return {
+        plant: float(np.median([v[plant] if math.isfinite(v[plant]) else math.inf for v in values_per_seed])) for plant in plants
+    }
+
+
 def precise_plants(errors_per_seed: list[dict[str, float]], precision_deg: float = PRECISION_DEG) -> int:
     """How many calm train plants a config flies precisely: those on which the median over its
     seeds of ``settled_errors`` is at most ``precision_deg`` (a failed seed's inf enters the
     median as the largest error)."""
-    if not errors_per_seed:
-        raise ValueError("no seeds' settled errors given")
-    plants = set(errors_per_seed[0])
-    if any(set(errors) != plants for errors in errors_per_seed):
-        raise ValueError("the seeds' settled errors cover different plants")
-    return sum(float(np.median([errors[plant] for errors in errors_per_seed])) <= precision_deg for plant in plants)
+    return sum(median <= precision_deg for median in _plants_by_median(errors_per_seed, "errors").values())
 
 
 def choose_config(candidates: dict[str, tuple[float, ...]], slack: float = MEAN_SCORE_SLACK) -> str:
@@ -199,26 +209,26 @@ def choose_config(candidates: dict[str, tuple[float, ...]], slack: float = MEAN_
         raise ValueError(f"mean scores must be numbers >= 0, got {candidates}")
     if len({len(value) for value in candidates.values()}) > 1 or any(len(value) < 2 for value in candidates.values()):
         raise ValueError(f"every config needs its mean and the same counts, got {candidates}")
+    if any(isinstance(count, bool) or not isinstance(count, int) or count < 0 for v in candidates.values() for count in v[1:]):
+        raise ValueError(f"the counts (precise or still plants) must be integers >= 0, got {candidates}")
     lowest = min(value[0] for value in candidates.values())
     near = {name: value for name, value in candidates.items() if value[0] <= lowest * (1.0 + slack)}
     return min(near, key=lambda name: (*(-count for count in near[name][1:]), near[name][0]))
 
 
-def still_plants(moments_per_seed: list[dict[str, float]], limit_kn_m: float | None = None) -> int:
+# Below this actuator-moment RMS the settled loop is called still (no cycle named): 1/10 of the
+# 0.5 deg step's peak moment under PD (2.48 kN m, docs/benchmark.md).
+CYCLE_MOMENT_KN_M = 0.25
+
+
+def still_plants(moments_per_seed: list[dict[str, float]], limit_kn_m: float = CYCLE_MOMENT_KN_M) -> int:
     """How many calm train plants a config flies without a limit cycle: those on which the median
     over its seeds of the settled actuator-moment RMS (``SettledMotion.moment_rms_kn_m``, kN m) is
-    below ``limit_kn_m`` (default ``CYCLE_MOMENT_KN_M``, the level at which ``describe`` names a
-    cycle). A failed seed's nan enters the median as the largest moment."""
-    limit = CYCLE_MOMENT_KN_M if limit_kn_m is None else limit_kn_m
-    if not moments_per_seed:
-        raise ValueError("no seeds' settled moments given")
-    plants = set(moments_per_seed[0])
-    if any(set(moments) != plants for moments in moments_per_seed):
-        raise ValueError("the seeds' settled moments cover different plants")
-    return sum(
-        float(np.median([moments[plant] if math.isfinite(moments[plant]) else math.inf for moments in moments_per_seed])) < limit
-        for plant in plants
-    )
+    below ``limit_kn_m`` (the level at which ``describe`` names a cycle). A failed seed's nan
+    enters the median as the largest moment."""
+    if not limit_kn_m > 0.0:
+        raise ValueError(f"the still plants' moment limit must be a positive number of kN m, got {limit_kn_m!r}")
+    return sum(median < limit_kn_m for median in _plants_by_median(moments_per_seed, "moments").values())
 
 
 class SettledMotion(NamedTuple):
@@ -238,11 +248,6 @@ class SettledMotion(NamedTuple):
             return f"{self.error_deg:.3g} deg"
         frequency = f", {self.cycle_hz:.2g} Hz" if math.isfinite(self.cycle_hz) else ""
         return f"{self.error_deg:.3g} deg{frequency}, {self.moment_rms_kn_m:.2g} kN m"
-
-
-# Below this actuator-moment RMS the settled loop is called still (no cycle named): 1/10 of the
-# 0.5 deg step's peak moment under PD (2.48 kN m, docs/benchmark.md).
-CYCLE_MOMENT_KN_M = 0.25
 
 
 def dominant_frequency_hz(samples: np.ndarray, dt_s: float) -> float:
@@ -294,10 +299,12 @@ def controller_settled_errors(
 def check_settled_step(step_deg: float) -> float:
     """A settled check's step (deg): finite and within training's random steps
     (``TRAINING_DISTRIBUTION["random_step_max_deg"]``), so the flight stays inside the train split."""
+    import numbers
+
     from flexlaunch_env.sim.scenarios import TRAINING_DISTRIBUTION
 
-    largest = float(TRAINING_DISTRIBUTION["random_step_max_deg"])
-    if isinstance(step_deg, bool) or not isinstance(step_deg, int | float) or not abs(step_deg) <= largest:
+    largest = float(cast(float, TRAINING_DISTRIBUTION["random_step_max_deg"]))
+    if isinstance(step_deg, bool) or not isinstance(step_deg, numbers.Real) or not abs(float(step_deg)) <= largest:
         raise ValueError(f"the settled check's step must be a number in [-{largest:g}, {largest:g}] deg, got {step_deg!r}")
     return float(step_deg)
 
@@ -309,8 +316,11 @@ def controller_settled_motion(
     of the train split's matrix (``settled_errors``' flights), on the cases' own step (the
     paper's 2 deg) or a step of ``step_deg`` (``check_settled_step``). The frequency and the RMS
     read the trace's samples (one every TRACE_EVERY steps: 10 Hz, so cycles up to 5 Hz, resolved
-    to 1 / last_s; faster ones alias below 5 Hz, a 50 Hz chatter to 0 Hz, where its moment's
-    RMS still shows it); the error reads every step's extremes."""
+    to 1 / last_s; faster ones alias below 5 Hz). A chatter at a multiple of 5 Hz is sampled at
+    one phase: the period-2 (50 Hz) chatter of a policy that flips its command every step shows
+    its full amplitude as the RMS (at 0 Hz), but a 25 or 10 Hz one could show anywhere from 0
+    to its peak, so a still plant here does not rule out every fast chatter; the error reads
+    every step's extremes."""
     from baselines.benchmark import TRACE_EVERY, run_episodes  # the benchmark's flight loop (lazy: baselines imports this)
     from flexlaunch_env.sim.scenarios import matrix_cases
 
@@ -357,8 +367,8 @@ def main(arguments: list[str] | None = None) -> int:
     parser.add_argument(
         "--settled",
         action="store_true",
-        help="each run's largest pitch error over the last 10 of 60 s on the train split's calm plants (nominal, 2 deg),"
-        " and where the loop still moves, its cycle's frequency and actuator-moment RMS",
+        help="each run's largest pitch error over the last 10 of 60 s on the train split's calm plants (nominal, the"
+        " paper's 2 deg step or --step-deg), and where the loop still moves, its cycle's frequency and actuator-moment RMS",
     )
     parser.add_argument(
         "--step-deg",

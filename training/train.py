@@ -489,7 +489,9 @@ def validation_env(config: dict[str, Any], seed: int) -> Any:
 
 
 CHECKPOINT_PREFIX = "rl_model"  # CheckpointCallback's: checkpoints/rl_model_<steps>_steps.zip
-READS_FILE = "history.json"  # beside the checkpoints: the history and control period the run reads, and its training cost
+READS_FILE = "history.json"  # beside the checkpoints: the history and control period the run reads, and what it trains on
+# what a run trains on beyond what it reads, also in READS_FILE: a resume under other values is refused
+TRAINED_ON_KEYS = ("reward", "normalize_reward", "smoothness", "training_reward_weights")
 
 
 def latest_checkpoint(out_dir: Path) -> tuple[Path, int] | None:
@@ -565,16 +567,16 @@ def train(
     checkpoint = latest_checkpoint(out_dir) if resume else None
     if resume and checkpoint is None:
         raise ValueError(f"nothing to resume in {out_dir}: no {CHECKPOINT_PREFIX}_<steps>_steps.zip in its checkpoints/")
-    # what the policy reads and what its training scores, kept beside the checkpoints from the
-    # start: a resume under another history (time_s or the control period do not show in the
-    # observation space) or other training_reward_weights is refused
+    # what the policy reads and what it trains on, kept beside the checkpoints from the start: a
+    # resume under another history (time_s or the control period do not show in the observation
+    # space), another reward or its scaling, CAPS or other training weights is refused
     control_dt_s = float(env.unwrapped.control_settings.dt_s)
     reads = {key: config[key] for key in HISTORY_KEYS} | {"control_dt_s": control_dt_s}
-    reads["training_reward_weights"] = config["training_reward_weights"]
+    reads |= {key: config[key] for key in TRAINED_ON_KEYS}
     reads_path = out_dir / "checkpoints" / READS_FILE
     if checkpoint is not None and reads_path.is_file():  # runs from before the file: no record to check
-        # a record from before the key was trained on the env's weights
-        recorded = {"training_reward_weights": None} | json.loads(reads_path.read_text())
+        # a record from before TRAINED_ON_KEYS holds the history alone: those keys go unchecked
+        recorded = {key: reads[key] for key in TRAINED_ON_KEYS} | json.loads(reads_path.read_text())
         if recorded != reads:
             raise ValueError(
                 f"{out_dir} was trained reading {recorded} ({reads_path}); this config reads {reads}:"

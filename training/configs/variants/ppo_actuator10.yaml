@@ -8,9 +8,10 @@
 # turbulence too; variants/ppo_caps_t.yaml). The score check passes with room (IQM 0.064
 # against PD's 0.102), so some tracking can be traded for a gentler actuator. 2.5 times the
 # weight: a first try, not a tuned value.
-# The rule, fixed before its runs: seeds 0-4, decided by select.choose_config against ppo.yaml's
-# five seeds on validation (which scores the env's cost, weight 4).
-# Measured: 190 against 198, four precise plants against seven: ppo.yaml stays (training/runs/README.md).
+# The rule, fixed before its runs: seeds 0-4, decided by select.choose_config against the then
+# shipped ppo.yaml's (now variants/ppo_integral_tail2s.yaml) five seeds on validation (which scores the env's cost, weight 4).
+# Measured: 190 against 198, four precise plants against seven: the then shipped config stayed
+# (training/runs/README.md).
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)

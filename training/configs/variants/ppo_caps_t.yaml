@@ -1,4 +1,5 @@
-# The shipped ppo.yaml (1.76 s history, error integral) with CAPS's temporal smoothness term
+# The then shipped ppo.yaml (1.76 s history, error integral; now variants/ppo_integral_tail2s.yaml)
+# with CAPS's temporal smoothness term
 # only (training/caps.py: lambda_T 1, lambda_S 0; the phase has an Adam of its own, so with one
 # term its weight sets no scale, only its direction). Why: off the 2 deg step the then shipped policy
 # chatters. With a 0 or 0.5 deg command and no turbulence, seed 1's action alternates sign every
@@ -10,15 +11,19 @@
 # The rules, fixed before its runs (training/runs/README.md):
 # - pilot: seed 0 continues to five seeds if its best validation is below 300 (it learns to fly)
 #   and select --settled --step-deg 0.5 finds more still plants (actuator-moment RMS below
-#   select.CYCLE_MOMENT_KN_M) than the shipped seed 0's; beside variants/ppo_rate1.yaml, the one
+#   select.CYCLE_MOMENT_KN_M) than the shipped seed 0's; beside variants/ppo_rate1.yaml (shipped
+#   since as ppo.yaml), the one
 #   with more still plants continues (a tie: the lower best validation);
-# - five seeds: select.choose_config against ppo.yaml's five seeds on (revalidated mean, still
+# - five seeds: select.choose_config against the then shipped config's five seeds on (revalidated mean, still
 #   plants at 0.5 deg, precise plants at 2 deg), the counts ranked in that order;
 # - added after both pilots, before any five-seed result: if the variant that continued loses
 #   the five-seed rule, the other one, having passed its pilot rule, continues to five seeds and
-#   meets the same rule against ppo.yaml.
+#   meets the same rule against the then shipped config.
 # Pilots (seed 0, 6M steps): this config's best validation 252, 7 still plants at 0.5 deg (the
 # shipped seed 0: 0); ppo_rate1.yaml's 124 and 5. Both passed; this one continued.
+# Measured: seeds 0-2 revalidated at 261, 351 and 468, so no five-seed mean could come within
+# the slack of 198; seeds 3 and 4 were stopped, and ppo_rate1.yaml continued and shipped
+# (training/runs/README.md).
 FlexLaunch-v2:
   algo: ppo
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
