@@ -480,7 +480,7 @@ EFFORT_STEPS = ("test/step +0.5 deg", "test/step +1 deg", "test/fig15", "test/st
 # response's residual error. On the +0.5 deg angle bias PD's 60 s RMS (0.527 deg) is below its
 # own settled error (0.571: the bias plus its proportional droop, 4.75 % of the sensed 1.5 deg),
 # because after its overshoot it creeps slowly to it and spends most of the episode below it;
-# with -0.5 deg the same creep puts it above (0.577, settled -0.381). Per channel the RMS pooled
+# with -0.5 deg the same creep puts it above (0.578, settled -0.381). Per channel the RMS pooled
 # over both signs: sqrt of the mean of the two cases' squared mean RMS (both cases fly the same
 # episodes). Pooling removes the sign's luck, not every advantage: with the 2 deg command a law
 # that settles a fraction d short of its sensed command settles at 0.5 + 1.5 d and

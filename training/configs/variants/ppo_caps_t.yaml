@@ -5,7 +5,7 @@
 # chatters. With a 0 or 0.5 deg command and no turbulence, seed 1's action alternates sign every
 # step (period 2, 50 Hz; lag-1 autocorrelation -0.97 to -1.00, std 0.46-0.52 of full scale, also
 # with its sampled actions), and seeds 0 and 4 do the same at 0.5 deg. Through the servo that is
-# 2.4-2.6 kN m RMS of actuator moment: the effort check's 0.5 deg peak (3.17 kN m against PD's
+# 2.0-3.0 kN m RMS of actuator moment: the effort check's 0.5 deg peak (3.17 kN m against PD's
 # 2.48) is this chatter, not a gust response as the last note said (it is there without
 # turbulence). The mean action's step-to-step jump is what CAPS's temporal term penalises.
 # The rules, fixed before its runs (training/runs/README.md):
