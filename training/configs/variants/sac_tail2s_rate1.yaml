@@ -7,6 +7,10 @@
 # The rule, fixed before its runs: seeds 0-2, select.choose_config against sac.yaml's three
 # seeds on (revalidated mean, still plants at 0.5 deg, precise plants at 2 deg): sac.yaml's
 # 187, 5 and 5 (training/runs/README.md).
+# Measured: revalidated 193.9, 190.7 and 207.9 (mean 197.5, inside the slack of 187), five still
+# plants at 0.5 deg (as sac.yaml), three precise plants at 2 deg against five: sac.yaml stays.
+# Seed 0 cycles at 1 Hz, 2.5-3.2 kN m, on nearly every plant; the 1.4 Hz cycle on spring-mass
+# sloshing with ideal sensors stays on every seed (training/runs/README.md). Runs not kept.
 FlexLaunch-v2:
   algo: sac
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
