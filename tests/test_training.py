@@ -795,9 +795,13 @@ def test_training_reward_weights_change_the_training_envs_only(tmp_path):
     assert all(make_config(**case).task.reward == RewardWeights() for case in training_cases(config))
     validation = validation_env(config, 0).unwrapped
     assert {core.config.task.reward.actuator for core in validation.cores} == {RewardWeights().actuator}
-    assert training_scenarios(load_config(CONFIGS / "ppo.yaml", "ppo")) == training_cases(
-        load_config(CONFIGS / "ppo.yaml", "ppo")
-    )
+    # the shipped PPO config trains on an action-rate weight of 1; a config without the key, on the env's weights
+    shipped = load_config(CONFIGS / "ppo.yaml", "ppo")
+    assert shipped["training_reward_weights"] == {"rate": 1.0}
+    rate_weighted = dataclasses.replace(RewardWeights(), rate=1.0)
+    assert all(make_config(**case).task.reward == rate_weighted for case in training_scenarios(shipped))
+    own_cost = load_config(CONFIGS / "variants" / "ppo_integral_tail2s.yaml", "ppo")
+    assert training_scenarios(own_cost) == training_cases(own_cost)
     document = yaml.safe_load((CONFIGS / "ppo.yaml").read_text())
     for bad, message in (({"actuators": 10.0}, "a mapping of some of"), ({"actuator": -1.0}, "reward.actuator must be")):
         document["FlexLaunch-v2"]["training_reward_weights"] = bad
