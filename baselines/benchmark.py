@@ -598,9 +598,11 @@ def rl_verdicts(results: dict[str, Any], split_name: str = "test") -> dict[str, 
                 "cases_rms_error_deg": {case: over_seeds(case, seeds, "rms_error_deg") for case in present},
                 "cases_pd_rms_error_deg": {case: mean_of(case, pd_name, "rms_error_deg") for case in present},
                 "missing_cases": sorted(case for pair in flown.values() for case in pair if case not in cases),
-                "holds": None  # a channel flown with one sign only, or PD never holding a case, decides nothing
-                if len(channels) < len(flown) or any(math.isnan(value) for value in pd_rms.values())
-                else all(rms[channel] <= pd_rms[channel] for channel in channels),  # nan (a seed never held it) is False
+                # a channel that fails decides; else one flown with one sign only, or whose PD never
+                # held a case, leaves the check undecided (a seed that never held a case: nan, fails)
+                "holds": False
+                if any(not rms[channel] <= pd_rms[channel] for channel in channels if math.isfinite(pd_rms[channel]))
+                else (None if len(channels) < len(flown) or not all(map(math.isfinite, pd_rms.values())) else True),
             }
         steps = [case for case in EFFORT_STEPS if case in cases]
         if pd_name is not None and len(steps) > 1:

@@ -301,6 +301,7 @@ def test_a_result_written_before_the_pooled_bias_check_still_renders():
     }
     text = "\n".join(verdicts_markdown({"RL (PPO)": verdict}))
     assert "angle bias 0.5 deg: RMS 0.576 against PD's 0.527 deg; rate bias 0.1 deg/s: RMS n/a against PD's 0.225" in text
+    assert "| tracks a biased sensor no worse than PD (each case) |" in text
 
 
 def rl_verdicts_of(results: dict) -> dict:
@@ -335,8 +336,9 @@ CHECKS = (
         ({"rms_signs": (0.55, 0.46)}, {"tracks_biased_sensor_no_worse_than_pd"}, set()),
         # the mean of the two RMS, 0.495, would hold; pooled, sqrt((0.58^2 + 0.41^2) / 2) = 0.502, it does not
         ({"rms_signs": (0.58, 0.41)}, {"tracks_biased_sensor_no_worse_than_pd"}, set()),
-        # the angle bias flown with one sign only: the check cannot decide
+        # the angle bias flown with one sign only: the check cannot decide, unless the rate channel fails
         ({"one_sign": True}, set(), {"tracks_biased_sensor_no_worse_than_pd"}),
+        ({"one_sign": True, "rms": 0.55}, {"tracks_biased_sensor_no_worse_than_pd"}, set()),
         ({"moments": [1e3, 3e3, 2e3, 5e3]}, {"effort_scales_with_command"}, set()),  # not rising
         ({"moments": [2.5e3, 3e3, 4e3, 5e3]}, {"effort_scales_with_command"}, set()),  # above PD at 0.5 deg
         # a seed that never held a case PD holds: check 1 says so, and check 3 has no RMS for it
@@ -351,6 +353,9 @@ def test_rl_verdicts_check_issue_14s_bar(change, failed, undecided):
     from baselines.benchmark import rl_verdicts, verdicts_markdown
 
     verdict = rl_verdicts(_verdict_results(**change))["RL (PPO)"]
+    if change.get("one_sign"):  # the case left out is named, in the JSON and in the table
+        assert verdict["tracks_biased_sensor_no_worse_than_pd"]["missing_cases"] == ["test/angle bias -0.5 deg"]
+        assert "not flown: angle bias -0.5 deg" in "\n".join(verdicts_markdown({"RL (PPO)": verdict}))
     assert {check for check in CHECKS if verdict[check]["holds"] is False} == failed
     assert {check for check in CHECKS if verdict[check]["holds"] is None} == undecided
     text = "\n".join(verdicts_markdown({"RL (PPO)": verdict}))

@@ -448,6 +448,14 @@ def test_the_still_plant_rule_between_configs():
         choose_config({"a": (200.0, 1), "b": (200.0, 1, 2)})
     with pytest.raises(ValueError, match="the same counts"):
         choose_config({"a": (200.0,)})
+    assert choose_config({"a": (200.0, np.int64(3), 1), "b": (205.0, 2, 1)}) == "a"  # numpy counts are counts
+    for bad in ({"a": (200.0, -1, 0)}, {"a": (200.0, 1.5, 0)}, {"a": (200.0, True, 0)}):
+        with pytest.raises(ValueError, match="integers >= 0"):
+            choose_config(bad)
+    with pytest.raises(ValueError, match="mean scores must be numbers"):
+        choose_config({"a": (None, 1, 0)})
+    with pytest.raises(ValueError, match="the slack must be a fraction >= 0"):
+        choose_config({"a": (200.0, 1, 0)}, slack=math.nan)
 
 
 def test_the_settled_check_flies_the_step_it_is_given():
@@ -546,6 +554,8 @@ def test_an_interrupted_run_resumes_from_its_checkpoint(tmp_path, algo, smoothne
     history = {key: value for key, value in json.loads(record.read_text()).items() if key not in TRAINED_ON_KEYS}
     record.write_text(json.dumps(history))
     assert train(algo, path, 5, out, timesteps=700, progress=False, resume=True)["training_reward_weights"] == {"rate": 2.5}
+    assert json.loads(record.read_text())["training_reward_weights"] == {"rate": 2.5}  # completed: checked from now on
+    assert TRAINED_ON_KEYS == ("reward", "normalize_reward", "smoothness", "training_reward_weights")
 
 
 @pytest.mark.parametrize("value", ["0", "-5"])

@@ -112,7 +112,7 @@ def settled_table(run_dirs: list[Path], step_deg: float | None = None) -> str:
         lines.append(f"| {run} | {training_seed(run)} | {' | '.join(cells)} |")
     errors = [{case: motion.error_deg for case, motion in motions.items()} for motions in rows.values()]
     moments = [{case: motion.moment_rms_kn_m for case, motion in motions.items()} for motions in rows.values()]
-    step = "the cases' 2 deg step" if step_deg is None else f"a {step_deg:g} deg step"
+    step = "the cases' 2 deg step" if step_deg is None else f"a {step_deg:g} deg step (the precision bound is the 2 deg step's)"
     lines.append(
         f"\nas one config, on {step}: {precise_plants(errors)} precise plants (median settled error <="
         f" {PRECISION_DEG:g} deg), {still_plants(moments)} still plants (median actuator-moment RMS < {CYCLE_MOMENT_KN_M:g} kN m)"
@@ -203,13 +203,18 @@ def choose_config(candidates: dict[str, tuple[float, ...]], slack: float = MEAN_
     then ``precise_plants``): among the configs whose mean is within ``slack`` (a fraction) of the
     lowest, the one with the most of the first count, ties to the next count, then to the lower
     mean. Validation only."""
+    import numbers
+
     if not candidates:
         raise ValueError("no configs to choose from")
-    if any(not value[0] >= 0.0 for value in candidates.values()):  # a score is a mean cost: never negative
-        raise ValueError(f"mean scores must be numbers >= 0, got {candidates}")
+    if not slack >= 0.0:
+        raise ValueError(f"the slack must be a fraction >= 0, got {slack!r}")
+    if any(not isinstance(value[0], numbers.Real) or not value[0] >= 0.0 for value in candidates.values()):
+        raise ValueError(f"mean scores must be numbers >= 0, got {candidates}")  # a score is a mean cost: never negative
     if len({len(value) for value in candidates.values()}) > 1 or any(len(value) < 2 for value in candidates.values()):
         raise ValueError(f"every config needs its mean and the same counts, got {candidates}")
-    if any(isinstance(count, bool) or not isinstance(count, int) or count < 0 for v in candidates.values() for count in v[1:]):
+    counts = [count for value in candidates.values() for count in value[1:]]
+    if any(isinstance(count, bool) or not isinstance(count, numbers.Integral) or count < 0 for count in counts):
         raise ValueError(f"the counts (precise or still plants) must be integers >= 0, got {candidates}")
     lowest = min(value[0] for value in candidates.values())
     near = {name: value for name, value in candidates.items() if value[0] <= lowest * (1.0 + slack)}

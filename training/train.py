@@ -575,8 +575,12 @@ def train(
     reads |= {key: config[key] for key in TRAINED_ON_KEYS}
     reads_path = out_dir / "checkpoints" / READS_FILE
     if checkpoint is not None and reads_path.is_file():  # runs from before the file: no record to check
-        # a record from before TRAINED_ON_KEYS holds the history alone: those keys go unchecked
-        recorded = {key: reads[key] for key in TRAINED_ON_KEYS} | json.loads(reads_path.read_text())
+        # a record from before TRAINED_ON_KEYS holds the history alone: those keys go unchecked,
+        # and once the rest holds, the record is completed with what the run trains on from here
+        stored = json.loads(reads_path.read_text())
+        recorded = {key: reads[key] for key in TRAINED_ON_KEYS} | stored
+        if recorded == reads and stored != reads:
+            reads_path.write_text(json.dumps(reads, indent=2) + "\n")
         if recorded != reads:
             raise ValueError(
                 f"{out_dir} was trained reading {recorded} ({reads_path}); this config reads {reads}:"

@@ -21,8 +21,9 @@
 #   meets the same rule against the then shipped config.
 # Pilots (seed 0, 6M steps): this config's best validation 252, 7 still plants at 0.5 deg (the
 # shipped seed 0: 0); ppo_rate1.yaml's 124 and 5. Both passed; this one continued.
-# Measured: seeds 0-2 revalidated at 261, 351 and 468, so no five-seed mean could come within
-# the slack of 198; seeds 3 and 4 were stopped, and ppo_rate1.yaml continued and shipped
+# Measured: seeds 0-2 revalidated at 261, 351 and 468, so seeds 3 and 4 would have needed a
+# combined mean score of 6.7 or less to come within the slack of 197.7 (no seed of any config
+# has revalidated below 150); they were stopped, and ppo_rate1.yaml continued and shipped
 # (training/runs/README.md).
 FlexLaunch-v2:
   algo: ppo
