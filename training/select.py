@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 from pathlib import Path
 from typing import Any, NamedTuple, cast
 
@@ -203,8 +204,6 @@ def choose_config(candidates: dict[str, tuple[float, ...]], slack: float = MEAN_
     then ``precise_plants``): among the configs whose mean is within ``slack`` (a fraction) of the
     lowest, the one with the most of the first count, ties to the next count, then to the lower
     mean. Validation only."""
-    import numbers
-
     if not candidates:
         raise ValueError("no configs to choose from")
     if not slack >= 0.0:
@@ -304,8 +303,6 @@ def controller_settled_errors(
 def check_settled_step(step_deg: float) -> float:
     """A settled check's step (deg): finite and within training's random steps
     (``TRAINING_DISTRIBUTION["random_step_max_deg"]``), so the flight stays inside the train split."""
-    import numbers
-
     from flexlaunch_env.sim.scenarios import TRAINING_DISTRIBUTION
 
     largest = float(cast(float, TRAINING_DISTRIBUTION["random_step_max_deg"]))
