@@ -155,10 +155,9 @@ class SB3Policy:
         if not metadata_path.is_file():
             raise ValueError(f"{metadata_path} (history: frame stack and tail; observation scale) is missing beside {path.name}")
         metadata = json.loads(metadata_path.read_text())
-        from stable_baselines3 import PPO, SAC
+        from training.train import algorithm_class
 
-        algorithms: dict[str, Any] = {"ppo": PPO, "sac": SAC}
-        model = algorithms[metadata["algo"]].load(path, device="cpu")
+        model = algorithm_class(metadata["algo"]).load(path, device="cpu")
         history = history_of(metadata)  # keys absent in runs from before them: their defaults
         policy = cls(
             model,

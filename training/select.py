@@ -136,7 +136,6 @@ def revalidated_scores(run_dir: Path, config_path: Path | None = None, episodes_
     either split on today's cases, a run of seed s on the episodes of seed s, so two configs'
     runs of one seed meet the same episodes: configs compare on validation, never on the test
     split. The run's recorded observation scale must be today's (``train.OBSERVATION_SCALE``)."""
-    from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.evaluation import evaluate_policy
 
     from training import train
@@ -159,8 +158,7 @@ def revalidated_scores(run_dir: Path, config_path: Path | None = None, episodes_
     env = train.validation_env(config, int(metadata["seed"]))
     dt_s = float(env.unwrapped.control_settings.dt_s)  # the validation episodes' control period
     check_control_period(str(run_dir), config["error_integral"], metadata.get("control_dt_s"), dt_s)
-    algorithm: Any = {"ppo": PPO, "sac": SAC}[algo]
-    model = algorithm.load(Path(run_dir) / "best_model.zip", device="cpu")
+    model = train.algorithm_class(algo).load(Path(run_dir) / "best_model.zip", device="cpu")
     episodes = env.num_envs
     returns, lengths = evaluate_policy(model, env, n_eval_episodes=episodes, deterministic=True, return_episode_rewards=True)
     steps = train.validation_episode_steps(config)

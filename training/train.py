@@ -33,7 +33,22 @@ from training.policy import (
     integrate_error,
 )
 
-ALGORITHMS = ("ppo", "sac")
+ALGORITHMS = ("ppo", "sac", "trpo")
+ON_POLICY = ("ppo", "trpo")  # learn in whole rollouts of n_steps x envs
+
+
+def algorithm_class(algo: str) -> Any:
+    """The Stable-Baselines3 class of ``algo`` (TRPO from sb3-contrib); its models load with ``.load``."""
+    if algo not in ALGORITHMS:
+        raise ValueError(f"algo = {algo!r}; choose one of {ALGORITHMS}")
+    if algo == "trpo":
+        from sb3_contrib import TRPO
+
+        return TRPO
+    from stable_baselines3 import PPO, SAC
+
+    return {"ppo": PPO, "sac": SAC}[algo]
+
 # The sensed observation (theta error, q_meas, theta_cmd, previous action) scaled to order 1.
 _SCALES = {  # per sensed entry (layout.SensedObservation): a typical magnitude
     SensedObservation.THETA_ERROR_RAD: math.radians(2.0),
@@ -525,7 +540,6 @@ def train(
     (evaluations of the interrupted part after its checkpoint stay in the log), the earlier
     CSV log is kept as ``progress_until_<steps>.csv`` and ``wall_time_s`` is this part's."""
     import torch
-    from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
     from stable_baselines3.common.logger import configure
 
@@ -534,11 +548,11 @@ def train(
         raise ValueError(f"--timesteps must be a positive integer, got {timesteps!r}")
     total = int(timesteps if timesteps is not None else config["n_timesteps"])
     n_envs = config["envs_per_scenario"] * len(training_cases(config))
-    if algo == "ppo":  # PPO learns in whole rollouts: the total is rounded up to one, and said so
+    if algo in ON_POLICY:  # on-policy: learns in whole rollouts; the total is rounded up to one, and said so
         rollout = config["hyperparams"]["n_steps"] * n_envs
         rounded = -(-total // rollout) * rollout
         if rounded != total:
-            print(f"PPO learns in rollouts of n_steps x envs = {rollout} steps: {total} steps become {rounded}", flush=True)
+            print(f"{algo.upper()} learns in rollouts of n_steps x envs = {rollout} steps: {total} steps become {rounded}", flush=True)
         total = rounded
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(seed)
@@ -558,7 +572,7 @@ def train(
         integral=config["error_integral"],
     )
     eval_env = validation_env(config, seed)
-    algorithm: Any = {"ppo": PPO, "sac": SAC}[algo]
+    algorithm = algorithm_class(algo)
     extra: dict[str, Any] = {}
     if config["smoothness"] is not None:  # PPO with CAPS's smoothness phase; its models load with PPO.load
         from training.caps import SmoothPPO

@@ -106,7 +106,7 @@ def _parser() -> argparse.ArgumentParser:
     )
 
     train = commands.add_parser("train", help="train an SB3 policy on the randomised scenario mixture")
-    train.add_argument("--algo", choices=["ppo", "sac"], required=True)
+    train.add_argument("--algo", choices=["ppo", "sac", "trpo"], required=True)  # training.train.ALGORITHMS (not imported: torch)
     train.add_argument("--config", type=Path, default=None, help="YAML config (default: the shipped training/configs/ALGO.yaml)")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--seeds", default=None, help="several runs, e.g. 0-4 or 0,2,7: one Ray task each, into OUT/ALGO_seedN")
