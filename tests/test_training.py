@@ -56,6 +56,30 @@ def test_training_smoke_runs_end_to_end(tmp_path, algo):
     assert action.shape == (2, 1) and state.shape == (2, width * held)
 
 
+def test_a_trpo_run_trains_and_its_policy_acts_as_sb3s(tmp_path):
+    """Protects TRPO (sb3-contrib; variants/trpo.yaml): ``train`` rounds its total up to whole
+    rollouts as PPO's, the run loads through ``SB3Policy.load`` (train.algorithm_class), and its
+    deterministic action, in both of SB3Policy's forms, is SB3's."""
+    import yaml
+
+    document = yaml.safe_load((CONFIGS / "variants" / "trpo.yaml").read_text())
+    block = document["FlexLaunch-v2"]
+    block["hyperparams"].update({"n_steps": 16, "batch_size": 64, "n_critic_updates": 1, "cg_max_steps": 3})
+    block["envs_per_scenario"] = 1
+    path = tmp_path / "trpo_tiny.yaml"
+    path.write_text(yaml.safe_dump(document))
+    metadata = train("trpo", path, 2, tmp_path, timesteps=400, progress=False)
+    assert metadata["algo"] == "trpo" and metadata["timesteps"] == 16 * metadata["n_envs"] * 2  # 400 up to 2 rollouts of 384
+    policy = SB3Policy.load(tmp_path / "final_model.zip")
+    assert type(policy.model).__name__ == "TRPO" and policy.name == "RL (TRPO)"
+    observation = np.random.default_rng(6).normal(scale=0.02, size=(6, 4)).astype(np.float32)
+    for form in (policy, policy.batch_invariant()):
+        _, state = form.predict(observation)
+        action, state = form.predict(observation * 3, state)
+        expected, _ = policy.model.predict(state[:, policy._columns], deterministic=True)
+        np.testing.assert_allclose(action, expected, atol=1e-6)
+
+
 def test_a_gsde_run_trains_and_its_policy_acts_as_sb3s(tmp_path):
     """Protects the gSDE variant (variants/ppo_integral_gsde.yaml; SB3's use_sde): it trains
     through ``train``, and its loaded policy's deterministic action, in both of SB3Policy's forms,
@@ -734,6 +758,11 @@ SHORT_TAIL, TAIL_WHEN_TRIED = (
 GSDE = {name: ({"use_sde", "sde_sample_freq"}, "log_std_init") for name in ("ppo_integral_gsde", "ppo_integral_gsde4")}
 
 
+# a candidate algorithm without a shipped config yet (variants/trpo.yaml): it reads and trains on
+# ppo.yaml's settings, its optimiser and its hyperparameters apart
+NEW_ALGORITHMS = {"trpo": "ppo"}
+
+
 @pytest.mark.parametrize("path", sorted((CONFIGS / "variants").glob("*.yaml")), ids=lambda path: path.stem)
 def test_tried_variants_still_load(path):
     """Each variant config recorded in training/configs/variants loads as it is (so the
@@ -746,6 +775,10 @@ def test_tried_variants_still_load(path):
     options of VARIANTS_ON_TODAYS_SPLIT), nothing else; a ``steps_4deg`` variant, and those of
     ENV_ONLY, differ in the env options alone."""
     algo = path.stem.split("_")[0]
+    if algo in NEW_ALGORITHMS:  # no shipped config of its own yet: all but its optimiser is the borrowed one's
+        variant, borrowed = load_config(path, algo), load_config(CONFIGS / f"{NEW_ALGORITHMS[algo]}.yaml", NEW_ALGORITHMS[algo])
+        assert {key for key in borrowed if variant[key] != borrowed[key]} == {"algo", "hyperparams"}
+        return
     variant, shipped = load_config(path, algo), load_config(CONFIGS / f"{algo}.yaml", algo)
     if path.stem not in FRAME_STACK_VARIANTS + TODAYS_HISTORY:
         shipped = {**shipped, "frame_stack": STACK_WHEN_TRIED, "frame_tail": None}
