@@ -552,7 +552,7 @@ def train(
         rollout = config["hyperparams"]["n_steps"] * n_envs
         rounded = -(-total // rollout) * rollout
         if rounded != total:
-            print(f"{algo.upper()} learns in rollouts of n_steps x envs = {rollout} steps: {total} steps become {rounded}", flush=True)
+            print(f"{algo.upper()} learns in rollouts of n_steps x envs = {rollout} steps: {total} become {rounded}", flush=True)
         total = rounded
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(seed)
