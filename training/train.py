@@ -49,6 +49,7 @@ def algorithm_class(algo: str) -> Any:
 
     return {"ppo": PPO, "sac": SAC}[algo]
 
+
 # The sensed observation (theta error, q_meas, theta_cmd, previous action) scaled to order 1.
 _SCALES = {  # per sensed entry (layout.SensedObservation): a typical magnitude
     SensedObservation.THETA_ERROR_RAD: math.radians(2.0),
