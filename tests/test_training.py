@@ -758,9 +758,9 @@ SHORT_TAIL, TAIL_WHEN_TRIED = (
 GSDE = {name: ({"use_sde", "sde_sample_freq"}, "log_std_init") for name in ("ppo_integral_gsde", "ppo_integral_gsde4")}
 
 
-# a candidate algorithm without a shipped config yet (variants/trpo.yaml): it reads and trains on
-# ppo.yaml's settings, its optimiser and its hyperparameters apart
-NEW_ALGORITHMS = {"trpo": "ppo"}
+# a candidate algorithm without a shipped config yet (variants/trpo.yaml, variants/tqc.yaml): it
+# reads and trains on the settings of the config it borrows, its optimiser and its hyperparameters apart
+NEW_ALGORITHMS = {"trpo": "ppo", "tqc": "sac"}
 
 
 @pytest.mark.parametrize("path", sorted((CONFIGS / "variants").glob("*.yaml")), ids=lambda path: path.stem)

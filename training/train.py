@@ -33,18 +33,19 @@ from training.policy import (
     integrate_error,
 )
 
-ALGORITHMS = ("ppo", "sac", "trpo")
+ALGORITHMS = ("ppo", "sac", "trpo", "tqc")
 ON_POLICY = ("ppo", "trpo")  # learn in whole rollouts of n_steps x envs
+REPLAY = ("sac", "tqc")  # off-policy: a checkpoint keeps the replay buffer
 
 
 def algorithm_class(algo: str) -> Any:
-    """The Stable-Baselines3 class of ``algo`` (TRPO from sb3-contrib); its models load with ``.load``."""
+    """The Stable-Baselines3 class of ``algo`` (TRPO and TQC from sb3-contrib); its models load with ``.load``."""
     if algo not in ALGORITHMS:
         raise ValueError(f"algo = {algo!r}; choose one of {ALGORITHMS}")
-    if algo == "trpo":
-        from sb3_contrib import TRPO
+    if algo in ("trpo", "tqc"):
+        from sb3_contrib import TQC, TRPO
 
-        return TRPO
+        return {"trpo": TRPO, "tqc": TQC}[algo]
     from stable_baselines3 import PPO, SAC
 
     return {"ppo": PPO, "sac": SAC}[algo]
@@ -607,7 +608,7 @@ def train(
     if checkpoint is not None:
         model = algorithm.load(checkpoint[0], env=env, device="cpu", **extra)
         buffer = checkpoint[0].parent / f"{CHECKPOINT_PREFIX}_replay_buffer_{checkpoint[1]}_steps.pkl"
-        if algo == "sac" and buffer.is_file():
+        if algo in REPLAY and buffer.is_file():
             model.load_replay_buffer(buffer)
         scaling = checkpoint[0].parent / f"{CHECKPOINT_PREFIX}_vecnormalize_{checkpoint[1]}_steps.pkl"
         if config["normalize_reward"]:  # the reward scale's running statistics carry over
@@ -652,7 +653,7 @@ def train(
         save_freq=max(config["checkpoint_freq_steps"] // n_envs, 1),
         save_path=str(out_dir / "checkpoints"),
         name_prefix=CHECKPOINT_PREFIX,
-        save_replay_buffer=algo == "sac",
+        save_replay_buffer=algo in REPLAY,
         save_vecnormalize=bool(config["normalize_reward"]),
     )
     done = model.num_timesteps if checkpoint is not None else 0

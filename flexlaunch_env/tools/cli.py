@@ -106,7 +106,8 @@ def _parser() -> argparse.ArgumentParser:
     )
 
     train = commands.add_parser("train", help="train an SB3 policy on the randomised scenario mixture")
-    train.add_argument("--algo", choices=["ppo", "sac", "trpo"], required=True)  # training.train.ALGORITHMS (not imported: torch)
+    # training.train.ALGORITHMS, written out: importing training here would load torch for every command
+    train.add_argument("--algo", choices=["ppo", "sac", "trpo", "tqc"], required=True)
     train.add_argument("--config", type=Path, default=None, help="YAML config (default: the shipped training/configs/ALGO.yaml)")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--seeds", default=None, help="several runs, e.g. 0-4 or 0,2,7: one Ray task each, into OUT/ALGO_seedN")
