@@ -56,28 +56,50 @@ def test_training_smoke_runs_end_to_end(tmp_path, algo):
     assert action.shape == (2, 1) and state.shape == (2, width * held)
 
 
-def test_a_trpo_run_trains_and_its_policy_acts_as_sb3s(tmp_path):
-    """Protects TRPO (sb3-contrib; variants/trpo.yaml): ``train`` rounds its total up to whole
-    rollouts as PPO's, the run loads through ``SB3Policy.load`` (train.algorithm_class), and its
-    deterministic action, in both of SB3Policy's forms, is SB3's."""
+@pytest.mark.parametrize(
+    ("algo", "tiny", "steps"),
+    [
+        ("trpo", {"n_steps": 16, "batch_size": 64, "n_critic_updates": 1, "cg_max_steps": 3}, 768),  # 2 rollouts of 16 x 24
+        ("tqc", {"learning_starts": 50, "batch_size": 32}, 400),
+    ],
+)
+def test_a_candidate_algorithms_run_trains_and_its_policy_acts_as_sb3s(tmp_path, algo, tiny, steps):
+    """Protects TRPO and TQC (sb3-contrib; variants/trpo.yaml, variants/tqc.yaml): ``train``
+    rounds an on-policy total up to whole rollouts as PPO's, the run loads through
+    ``SB3Policy.load`` (train.algorithm_class), and its deterministic action, in both of
+    SB3Policy's forms (``batch_invariant`` reads TQC's actor as SAC's), is SB3's."""
     import yaml
 
-    document = yaml.safe_load((CONFIGS / "variants" / "trpo.yaml").read_text())
+    document = yaml.safe_load((CONFIGS / "variants" / f"{algo}.yaml").read_text())
     block = document["FlexLaunch-v2"]
-    block["hyperparams"].update({"n_steps": 16, "batch_size": 64, "n_critic_updates": 1, "cg_max_steps": 3})
+    block["hyperparams"].update(tiny)
     block["envs_per_scenario"] = 1
-    path = tmp_path / "trpo_tiny.yaml"
+    path = tmp_path / f"{algo}_tiny.yaml"
     path.write_text(yaml.safe_dump(document))
-    metadata = train("trpo", path, 2, tmp_path, timesteps=400, progress=False)
-    assert metadata["algo"] == "trpo" and metadata["timesteps"] == 16 * metadata["n_envs"] * 2  # 400 up to 2 rollouts of 384
+    metadata = train(algo, path, 2, tmp_path, timesteps=400, progress=False)
+    assert metadata["algo"] == algo and metadata["timesteps"] == steps
     policy = SB3Policy.load(tmp_path / "final_model.zip")
-    assert type(policy.model).__name__ == "TRPO" and policy.name == "RL (TRPO)"
+    assert type(policy.model).__name__ == algo.upper() and policy.name == f"RL ({algo.upper()})"
     observation = np.random.default_rng(6).normal(scale=0.02, size=(6, 4)).astype(np.float32)
     for form in (policy, policy.batch_invariant()):
         _, state = form.predict(observation)
         action, state = form.predict(observation * 3, state)
         expected, _ = policy.model.predict(state[:, policy._columns], deterministic=True)
         np.testing.assert_allclose(action, expected, atol=1e-6)
+
+
+def test_the_train_command_offers_every_algorithm():
+    """The CLI's --algo choices are written out (importing training would load torch for every
+    command): they must be train.ALGORITHMS."""
+    import argparse
+
+    from flexlaunch_env.tools import cli
+    from training.train import ALGORITHMS
+
+    parser = cli._parser()
+    train_parser = next(action.choices["train"] for action in parser._actions if isinstance(action, argparse._SubParsersAction))
+    algo = next(action for action in train_parser._actions if action.dest == "algo")
+    assert tuple(algo.choices) == ALGORITHMS
 
 
 def test_a_gsde_run_trains_and_its_policy_acts_as_sb3s(tmp_path):
