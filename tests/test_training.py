@@ -799,7 +799,8 @@ def test_tried_variants_still_load(path):
     algo = path.stem.split("_")[0]
     if algo in NEW_ALGORITHMS:  # no shipped config of its own yet: all but its optimiser is the borrowed one's
         variant, borrowed = load_config(path, algo), load_config(CONFIGS / f"{NEW_ALGORITHMS[algo]}.yaml", NEW_ALGORITHMS[algo])
-        assert {key for key in borrowed if variant[key] != borrowed[key]} == {"algo", "hyperparams"}
+        budget = {"n_timesteps", "eval_freq_steps", "checkpoint_freq_steps"}  # TQC's updates cost twice SAC's
+        assert {key for key in borrowed if variant[key] != borrowed[key]} - budget == {"algo", "hyperparams"}
         return
     variant, shipped = load_config(path, algo), load_config(CONFIGS / f"{algo}.yaml", algo)
     if path.stem not in FRAME_STACK_VARIANTS + TODAYS_HISTORY:

@@ -10,13 +10,15 @@
 # still plants at 0.5 deg, precise plants at 2 deg), as for every config change since the
 # chatter. If TQC wins it becomes the second algorithm (tqc.yaml, training/policies/tqc) and
 # SAC stays in the benchmark as a third; if it loses, SAC stays the second. The test split is
-# flown only after that verdict.
+# flown only after that verdict. Budget, set before any validation was read: a first seed 0
+# learnt at 690 steps/s alone on this machine (its updates cost twice SAC's), so 1M steps would
+# take 24 min; 750k fit the 20 minutes. Seeds run one after another, each alone.
 FlexLaunch-v2:
   algo: tqc
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)
   normalize_reward: false  # true: SB3 VecNormalize on the reward only
   smoothness: null  # CAPS smoothness is PPO only (training/caps.py)
-  n_timesteps: 1000000  # 24 envs, one gradient step per vector step: about 42k updates (959-1125 s per seed here beside another run)
+  n_timesteps: 750000  # the budget: alone, TQC learnt at 690 steps/s here (SAC 1058 beside another run), 1M would be 24 min; 31k updates
   envs_per_scenario: 1
   frame_stack: 16  # the newest frames, every one
   frame_tail: {frames: 8, every: 4}  # then every 4th frame back to 48 steps (0.48 s)
@@ -35,6 +37,6 @@ FlexLaunch-v2:
     gamma: 0.995  # a 2 s horizon at 100 Hz (0.99: 1 s, shorter than the rigid loop's time constant)
     tau: 0.005
     top_quantiles_to_drop_per_net: 2  # TQC's: of each critic's 25 quantiles (its default; 2 critics)
-  eval_freq_steps: 200000
+  eval_freq_steps: 150000  # five validations, as SAC's, the last at the end
   eval_episodes_per_scenario: 1
-  checkpoint_freq_steps: 500000
+  checkpoint_freq_steps: 250000
