@@ -18,7 +18,12 @@ from training.policy import SB3Policy
 from training.train import TRAINED_ON_KEYS, load_config, train, validation_cases_digest, validation_episode_steps
 
 CONFIGS = Path(__file__).resolve().parent.parent / "training" / "configs"
-TINY = {"ppo": {"n_steps": 16, "batch_size": 64, "n_epochs": 1}, "sac": {"learning_starts": 50, "batch_size": 32}}
+# SAC's buffer_size: SB3 allocates it whole and a checkpoint pickles it whole (784 MB each at the
+# shipped 1M), so a test's resume run wrote 2.3 GB before it was cut to the steps a test takes
+TINY = {
+    "ppo": {"n_steps": 16, "batch_size": 64, "n_epochs": 1},
+    "sac": {"learning_starts": 50, "batch_size": 32, "buffer_size": 2000},
+}
 
 
 def tiny_config(tmp_path: Path, algo: str) -> Path:
@@ -60,7 +65,7 @@ def test_training_smoke_runs_end_to_end(tmp_path, algo):
     ("algo", "tiny", "steps"),
     [
         ("trpo", {"n_steps": 16, "batch_size": 64, "n_critic_updates": 1, "cg_max_steps": 3}, 768),  # 2 rollouts of 16 x 24
-        ("tqc", {"learning_starts": 50, "batch_size": 32}, 400),
+        ("tqc", {"learning_starts": 50, "batch_size": 32, "buffer_size": 2000}, 400),
     ],
 )
 def test_a_candidate_algorithms_run_trains_and_its_policy_acts_as_sb3s(tmp_path, algo, tiny, steps):
@@ -562,15 +567,17 @@ def test_an_interrupted_run_resumes_from_its_checkpoint(tmp_path, algo, smoothne
 
     newest = latest_checkpoint(out)
     assert newest is not None and newest[1] > metadata["resumed_from_steps"]
-    from stable_baselines3 import PPO, SAC
+    from training.train import algorithm_class
 
-    final = {"ppo": PPO, "sac": SAC}[algo].load(out / "final_model.zip", device="cpu")
+    final = algorithm_class(algo).load(out / "final_model.zip", device="cpu")
     assert final.num_timesteps >= 500  # the full budget, counted across both parts
     assert getattr(final, "smoothness", None) == smoothness and metadata["smoothness"] == smoothness
     timesteps = np.load(out / "evaluations.npz")["timesteps"]
     assert timesteps.min() <= metadata["resumed_from_steps"] < timesteps.max()
-    if algo == "sac":
-        assert list((out / "checkpoints").glob("rl_model_replay_buffer_*_steps.pkl"))
+    if algo == "sac":  # the newest checkpoint's replay buffer alone is kept (each is pickled whole)
+        buffers = list((out / "checkpoints").glob("rl_model_replay_buffer_*_steps.pkl"))
+        assert [path.name for path in buffers] == [f"rl_model_replay_buffer_{newest[1]}_steps.pkl"]
+        assert len(list((out / "checkpoints").glob("rl_model_*[0-9]_steps.zip"))) > 1  # every model checkpoint stays
     from stable_baselines3.common.vec_env import VecNormalize
 
     scaling = out / "checkpoints" / f"rl_model_vecnormalize_{newest[1]}_steps.pkl"
@@ -624,7 +631,7 @@ def test_the_shipped_config_is_the_default_from_any_folder(tmp_path, monkeypatch
     monkeypatch.setattr("training.train.shipped_config", lambda algo: config)
     assert main(["train", "--algo", "ppo", "--timesteps", "100", "--out", "run", "--no-progress"]) == 0
     out = capsys.readouterr().out
-    assert "n_steps x envs = 384 steps: 100 steps become 384" in out
+    assert "n_steps x envs = 384 steps: 100 become 384" in out
     metadata = json.loads((tmp_path / "run" / "metadata.json").read_text())
     assert metadata["timesteps"] == 384  # 16 steps x 24 envs
     assert "final_model.zip" in out and "best_model.zip" not in out

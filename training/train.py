@@ -524,6 +524,27 @@ def latest_checkpoint(out_dir: Path) -> tuple[Path, int] | None:
     return newest, newest_steps
 
 
+def newest_replay_checkpoint(**kwargs: Any) -> Any:
+    """SB3's CheckpointCallback that keeps only the newest replay buffer: a resume reads the
+    newest checkpoint's alone, and each buffer is pickled whole (SAC's 1M transitions of 160
+    inputs: about 1.5 GB a checkpoint), so older ones only fill the disk. Every model
+    checkpoint stays."""
+    from stable_baselines3.common.callbacks import CheckpointCallback
+
+    class _NewestReplayCheckpoint(CheckpointCallback):
+        def _on_step(self) -> bool:
+            saving = self.n_calls % self.save_freq == 0
+            result = super()._on_step()
+            if saving and self.save_replay_buffer:
+                newest = Path(self._checkpoint_path("replay_buffer_", extension="pkl"))
+                for older in Path(self.save_path).glob(f"{self.name_prefix}_replay_buffer_*_steps.pkl"):
+                    if older != newest:
+                        older.unlink()
+            return result
+
+    return _NewestReplayCheckpoint(**kwargs)
+
+
 def train(
     algo: str,
     config_path: Path,
@@ -542,7 +563,7 @@ def train(
     (evaluations of the interrupted part after its checkpoint stay in the log), the earlier
     CSV log is kept as ``progress_until_<steps>.csv`` and ``wall_time_s`` is this part's."""
     import torch
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
+    from stable_baselines3.common.callbacks import CallbackList, EvalCallback
     from stable_baselines3.common.logger import configure
 
     config = load_config(config_path, algo)
@@ -649,7 +670,7 @@ def train(
         deterministic=True,
         verbose=0,
     )
-    checkpoints = CheckpointCallback(
+    checkpoints = newest_replay_checkpoint(
         save_freq=max(config["checkpoint_freq_steps"] // n_envs, 1),
         save_path=str(out_dir / "checkpoints"),
         name_prefix=CHECKPOINT_PREFIX,
