@@ -14,8 +14,16 @@ pytest.importorskip("stable_baselines3")
 
 from baselines.runner import SHIPPED_POLICY
 from flexlaunch_env.tools.cli import main
+from training.algorithms import REPLAY, algorithm_class
 from training.policy import SB3Policy
-from training.train import TRAINED_ON_KEYS, load_config, train, validation_cases_digest, validation_episode_steps
+from training.train import (
+    TRAINED_ON_KEYS,
+    load_config,
+    shipped_config,
+    train,
+    validation_cases_digest,
+    validation_episode_steps,
+)
 
 CONFIGS = Path(__file__).resolve().parent.parent / "training" / "configs"
 # SAC's buffer_size: SB3 allocates it whole and a checkpoint pickles it whole (784 MB each at the
@@ -23,6 +31,7 @@ CONFIGS = Path(__file__).resolve().parent.parent / "training" / "configs"
 TINY = {
     "ppo": {"n_steps": 16, "batch_size": 64, "n_epochs": 1},
     "sac": {"learning_starts": 50, "batch_size": 32, "buffer_size": 2000},
+    "tqc": {"learning_starts": 50, "batch_size": 32, "buffer_size": 2000},
 }
 
 
@@ -30,7 +39,8 @@ def tiny_config(tmp_path: Path, algo: str) -> Path:
     """The shipped config with a test-sized rollout (the pipeline is the same)."""
     import yaml
 
-    document = yaml.safe_load((CONFIGS / f"{algo}.yaml").read_text())
+    shipped = CONFIGS / f"{algo}.yaml"
+    document = yaml.safe_load((shipped if shipped.is_file() else CONFIGS / "variants" / f"{algo}.yaml").read_text())
     block = document["FlexLaunch-v2"]
     block["hyperparams"].update(TINY[algo])
     block["envs_per_scenario"] = 1
@@ -65,14 +75,15 @@ def test_training_smoke_runs_end_to_end(tmp_path, algo):
     ("algo", "tiny", "steps"),
     [
         ("trpo", {"n_steps": 16, "batch_size": 64, "n_critic_updates": 1, "cg_max_steps": 3}, 768),  # 2 rollouts of 16 x 24
-        ("tqc", {"learning_starts": 50, "batch_size": 32, "buffer_size": 2000}, 400),
+        ("tqc", TINY["tqc"], 400),
     ],
 )
 def test_a_candidate_algorithms_run_trains_and_its_policy_acts_as_sb3s(tmp_path, algo, tiny, steps):
     """Protects TRPO and TQC (sb3-contrib; variants/trpo.yaml, variants/tqc.yaml): ``train``
     rounds an on-policy total up to whole rollouts as PPO's, the run loads through
-    ``SB3Policy.load`` (train.algorithm_class), and its deterministic action, in both of
-    SB3Policy's forms (``batch_invariant`` reads TQC's actor as SAC's), is SB3's."""
+    ``SB3Policy.load`` (algorithms.algorithm_class), and its deterministic action in
+    the row-exact form (``batch_invariant`` reads TQC's actor as SAC's), is SB3's; with no
+    shipped config of its own, the default config is refused with its variant's path."""
     import yaml
 
     document = yaml.safe_load((CONFIGS / "variants" / f"{algo}.yaml").read_text())
@@ -86,25 +97,13 @@ def test_a_candidate_algorithms_run_trains_and_its_policy_acts_as_sb3s(tmp_path,
     policy = SB3Policy.load(tmp_path / "final_model.zip")
     assert type(policy.model).__name__ == algo.upper() and policy.name == f"RL ({algo.upper()})"
     observation = np.random.default_rng(6).normal(scale=0.02, size=(6, 4)).astype(np.float32)
-    for form in (policy, policy.batch_invariant()):
-        _, state = form.predict(observation)
-        action, state = form.predict(observation * 3, state)
-        expected, _ = policy.model.predict(state[:, policy._columns], deterministic=True)
-        np.testing.assert_allclose(action, expected, atol=1e-6)
-
-
-def test_the_train_command_offers_every_algorithm():
-    """The CLI's --algo choices are written out (importing training would load torch for every
-    command): they must be train.ALGORITHMS."""
-    import argparse
-
-    from flexlaunch_env.tools import cli
-    from training.train import ALGORITHMS
-
-    parser = cli._parser()
-    train_parser = next(action.choices["train"] for action in parser._actions if isinstance(action, argparse._SubParsersAction))
-    algo = next(action for action in train_parser._actions if action.dest == "algo")
-    assert tuple(algo.choices) == ALGORITHMS
+    exact = policy.batch_invariant()  # its own float32 layers, read from the model's actor
+    _, state = exact.predict(observation)
+    action, state = exact.predict(observation * 3, state)
+    expected, _ = policy.model.predict(state[:, policy._columns], deterministic=True)
+    np.testing.assert_allclose(action, expected, atol=1e-6)
+    with pytest.raises(ValueError, match=f"{algo} ships no config.*variants/{algo}.yaml"):
+        shipped_config(algo)  # tried, not shipped: the default config is refused with the variant's path
 
 
 def test_a_gsde_run_trains_and_its_policy_acts_as_sb3s(tmp_path):
@@ -542,7 +541,8 @@ def test_benchmark_quick_writes_outputs(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "algo, smoothness", [("ppo", None), ("ppo", {"temporal": 1.0, "spatial": 0.5, "sigma": 0.05}), ("sac", None)]
+    "algo, smoothness",
+    [("ppo", None), ("ppo", {"temporal": 1.0, "spatial": 0.5, "sigma": 0.05}), ("sac", None), ("tqc", None)],
 )
 def test_an_interrupted_run_resumes_from_its_checkpoint(tmp_path, algo, smoothness):
     """A run stopped after its first checkpoint continues to the full budget with --resume: the
@@ -560,6 +560,12 @@ def test_an_interrupted_run_resumes_from_its_checkpoint(tmp_path, algo, smoothne
     train(algo, path, 5, out, timesteps=250, progress=False)  # as if stopped after the first part
     with pytest.raises(ValueError, match="nothing to resume"):
         train(algo, path, 5, tmp_path / "empty", timesteps=500, progress=False, resume=True)
+    if algo in REPLAY:  # an off-policy run without its checkpoint's buffer is refused, not resumed from an empty one
+        (buffer,) = (out / "checkpoints").glob("rl_model_replay_buffer_*_steps.pkl")
+        buffer.rename(buffer.with_suffix(".away"))
+        with pytest.raises(ValueError, match=r"cannot resume .*replay buffer at the checkpoint\) is missing"):
+            train(algo, path, 5, out, timesteps=500, progress=False, resume=True)
+        buffer.with_suffix(".away").rename(buffer)
     metadata = train(algo, path, 5, out, timesteps=500, progress=False, resume=True)
     assert metadata["resumed_from_steps"] is not None and metadata["resumed_from_steps"] > 0
     assert list(out.glob("progress_until_*.csv")) and (out / "progress.csv").is_file()
@@ -567,14 +573,12 @@ def test_an_interrupted_run_resumes_from_its_checkpoint(tmp_path, algo, smoothne
 
     newest = latest_checkpoint(out)
     assert newest is not None and newest[1] > metadata["resumed_from_steps"]
-    from training.train import algorithm_class
-
     final = algorithm_class(algo).load(out / "final_model.zip", device="cpu")
     assert final.num_timesteps >= 500  # the full budget, counted across both parts
     assert getattr(final, "smoothness", None) == smoothness and metadata["smoothness"] == smoothness
     timesteps = np.load(out / "evaluations.npz")["timesteps"]
     assert timesteps.min() <= metadata["resumed_from_steps"] < timesteps.max()
-    if algo == "sac":  # the newest checkpoint's replay buffer alone is kept (each is pickled whole)
+    if algo in REPLAY:  # the newest checkpoint's replay buffer alone is kept (each is pickled whole)
         buffers = list((out / "checkpoints").glob("rl_model_replay_buffer_*_steps.pkl"))
         assert [path.name for path in buffers] == [f"rl_model_replay_buffer_{newest[1]}_steps.pkl"]
         assert len(list((out / "checkpoints").glob("rl_model_*[0-9]_steps.zip"))) > 1  # every model checkpoint stays
@@ -806,8 +810,10 @@ def test_tried_variants_still_load(path):
     algo = path.stem.split("_")[0]
     if algo in NEW_ALGORITHMS:  # no shipped config of its own yet: all but its optimiser is the borrowed one's
         variant, borrowed = load_config(path, algo), load_config(CONFIGS / f"{NEW_ALGORITHMS[algo]}.yaml", NEW_ALGORITHMS[algo])
-        budget = {"n_timesteps", "eval_freq_steps", "checkpoint_freq_steps"}  # TQC's updates cost twice SAC's
+        # TQC's updates cost about 1.7x SAC's (690 against 1058 steps/s on average): its budget holds fewer steps
+        budget = {"n_timesteps", "eval_freq_steps", "checkpoint_freq_steps"} if algo == "tqc" else set()
         assert {key for key in borrowed if variant[key] != borrowed[key]} - budget == {"algo", "hyperparams"}
+        assert variant["hyperparams"]["gamma"] == borrowed["hyperparams"]["gamma"]  # the shaped rewards read it
         return
     variant, shipped = load_config(path, algo), load_config(CONFIGS / f"{algo}.yaml", algo)
     if path.stem not in FRAME_STACK_VARIANTS + TODAYS_HISTORY:

@@ -155,7 +155,7 @@ class SB3Policy:
         if not metadata_path.is_file():
             raise ValueError(f"{metadata_path} (history: frame stack and tail; observation scale) is missing beside {path.name}")
         metadata = json.loads(metadata_path.read_text())
-        from training.train import algorithm_class
+        from training.algorithms import algorithm_class
 
         model = algorithm_class(metadata["algo"]).load(path, device="cpu")
         history = history_of(metadata)  # keys absent in runs from before them: their defaults
@@ -227,17 +227,17 @@ class SB3Policy:
         """The same policy whose deterministic action is computed in float32 by ``_dense_rows``
         and numpy, row by row the same whatever the batch (torch's float32 products differ with
         the batch size in the last bits: a Monte Carlo flight must not depend on its chunk).
-        Actions agree with ``model.predict``'s to float32 round-off. MLP policies of PPO (tanh
-        or ReLU, clipped to [-1, 1]) and SAC (tanh-squashed mean) only."""
+        Actions agree with ``model.predict``'s to float32 round-off. MLP policies of PPO and
+        TRPO (tanh or ReLU, clipped to [-1, 1]) and SAC and TQC (tanh-squashed mean) only."""
         import torch
 
         policy = self.model.policy
-        if hasattr(policy, "actor") and hasattr(policy.actor, "mu"):  # SAC
+        if hasattr(policy, "actor") and hasattr(policy.actor, "mu"):  # SAC, TQC
             hidden, head, output = policy.actor.latent_pi, policy.actor.mu, "tanh"
-        elif hasattr(policy, "mlp_extractor") and hasattr(policy, "action_net"):  # PPO
+        elif hasattr(policy, "mlp_extractor") and hasattr(policy, "action_net"):  # PPO, TRPO
             hidden, head, output = policy.mlp_extractor.policy_net, policy.action_net, "clip"
         else:
-            raise ValueError(f"batch_invariant supports SB3 PPO and SAC MLP policies, not {type(policy).__name__}")
+            raise ValueError(f"batch_invariant supports PPO, TRPO, SAC and TQC MLP policies, not {type(policy).__name__}")
         layers: list[tuple[np.ndarray, np.ndarray, str]] = []
         modules = list(hidden)
         for index, module in enumerate(modules):

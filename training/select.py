@@ -22,6 +22,7 @@ from typing import Any, NamedTuple, cast
 
 import numpy as np
 
+from training.algorithms import algorithm_class
 from training.policy import check_control_period, history_of
 
 
@@ -158,7 +159,7 @@ def revalidated_scores(run_dir: Path, config_path: Path | None = None, episodes_
     env = train.validation_env(config, int(metadata["seed"]))
     dt_s = float(env.unwrapped.control_settings.dt_s)  # the validation episodes' control period
     check_control_period(str(run_dir), config["error_integral"], metadata.get("control_dt_s"), dt_s)
-    model = train.algorithm_class(algo).load(Path(run_dir) / "best_model.zip", device="cpu")
+    model = algorithm_class(algo).load(Path(run_dir) / "best_model.zip", device="cpu")
     episodes = env.num_envs
     returns, lengths = evaluate_policy(model, env, n_eval_episodes=episodes, deterministic=True, return_episode_rewards=True)
     steps = train.validation_episode_steps(config)

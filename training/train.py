@@ -1,4 +1,4 @@
-"""``flexlaunch train``: Stable-Baselines3 (PPO, SAC) on the randomised FlexLaunch mixture.
+"""``flexlaunch train``: Stable-Baselines3 (PPO, SAC; sb3-contrib's TRPO, TQC) on the randomised FlexLaunch mixture.
 
 Configs are YAML in the rl-baselines3-zoo style (``training/configs``). Training runs on the
 batched SB3 adapter over the benchmark's train split (24 cases, random steps, model
@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from flexlaunch_env.model.layout import SensedObservation
+from training.algorithms import ON_POLICY, REPLAY, algorithm_class, check_algorithm
 from training.policy import (
     HISTORY_KEYS,
     THETA_ERROR_COLUMN,
@@ -32,24 +33,6 @@ from training.policy import (
     integral_gain,
     integrate_error,
 )
-
-ALGORITHMS = ("ppo", "sac", "trpo", "tqc")
-ON_POLICY = ("ppo", "trpo")  # learn in whole rollouts of n_steps x envs
-REPLAY = ("sac", "tqc")  # off-policy: a checkpoint keeps the replay buffer
-
-
-def algorithm_class(algo: str) -> Any:
-    """The Stable-Baselines3 class of ``algo`` (TRPO and TQC from sb3-contrib); its models load with ``.load``."""
-    if algo not in ALGORITHMS:
-        raise ValueError(f"algo = {algo!r}; choose one of {ALGORITHMS}")
-    if algo in ("trpo", "tqc"):
-        from sb3_contrib import TQC, TRPO
-
-        return {"trpo": TRPO, "tqc": TQC}[algo]
-    from stable_baselines3 import PPO, SAC
-
-    return {"ppo": PPO, "sac": SAC}[algo]
-
 
 # The sensed observation (theta error, q_meas, theta_cmd, previous action) scaled to order 1.
 _SCALES = {  # per sensed entry (layout.SensedObservation): a typical magnitude
@@ -138,17 +121,20 @@ SHIPPED_CONFIGS = Path(__file__).resolve().parent / "configs"  # installed with 
 
 
 def shipped_config(algo: str) -> Path:
-    """The config that ships for ``algo`` (``training/configs/ALGO.yaml``), wherever the command runs."""
-    if algo not in ALGORITHMS:
-        raise ValueError(f"algo = {algo!r}; choose one of {ALGORITHMS}")
-    return SHIPPED_CONFIGS / f"{algo}.yaml"
+    """The config that ships for ``algo`` (``training/configs/ALGO.yaml``), wherever the command
+    runs; an algorithm tried without shipping has none, and is refused with its variant's path."""
+    check_algorithm(algo)
+    path = SHIPPED_CONFIGS / f"{algo}.yaml"
+    if not path.is_file():
+        variant = SHIPPED_CONFIGS / "variants" / f"{algo}.yaml"
+        raise ValueError(f"{algo} ships no config (it was tried, not shipped): give --config {variant}")
+    return path
 
 
 def load_config(path: Path, algo: str) -> dict[str, Any]:
     import yaml
 
-    if algo not in ALGORITHMS:
-        raise ValueError(f"algo = {algo!r}; choose one of {ALGORITHMS}")
+    check_algorithm(algo)
     if not path.is_file():
         raise ValueError(f"config file {str(path)!r} does not exist")
     document = yaml.safe_load(path.read_text())
@@ -524,11 +510,11 @@ def latest_checkpoint(out_dir: Path) -> tuple[Path, int] | None:
     return newest, newest_steps
 
 
-def newest_replay_checkpoint(**kwargs: Any) -> Any:
+def checkpoint_callback(**kwargs: Any) -> Any:
     """SB3's CheckpointCallback that keeps only the newest replay buffer: a resume reads the
-    newest checkpoint's alone, and each buffer is pickled whole (SAC's 1M transitions of 160
-    inputs: about 1.5 GB a checkpoint), so older ones only fill the disk. Every model
-    checkpoint stays."""
+    newest checkpoint's alone, and each buffer is pickled whole (SAC's 1M transitions of 96
+    inputs, observation and next: 784 MB a checkpoint), so older ones only fill the disk. An
+    older buffer goes only once the newest is on disk. Every model checkpoint stays."""
     from stable_baselines3.common.callbacks import CheckpointCallback
 
     class _NewestReplayCheckpoint(CheckpointCallback):
@@ -537,9 +523,9 @@ def newest_replay_checkpoint(**kwargs: Any) -> Any:
             result = super()._on_step()
             if saving and self.save_replay_buffer:
                 newest = Path(self._checkpoint_path("replay_buffer_", extension="pkl"))
-                for older in Path(self.save_path).glob(f"{self.name_prefix}_replay_buffer_*_steps.pkl"):
-                    if older != newest:
-                        older.unlink()
+                older = Path(self.save_path).glob(f"{self.name_prefix}_replay_buffer_*_steps.pkl")
+                for path in [path for path in older if path != newest] if newest.is_file() else []:
+                    path.unlink()
             return result
 
     return _NewestReplayCheckpoint(**kwargs)
@@ -557,7 +543,7 @@ def train(
     """Train one policy; returns the metadata written to ``out_dir/metadata.json``.
 
     ``resume``: continue the run in ``out_dir`` from its newest checkpoint (weights, optimiser
-    state and step count; SAC's replay buffer too) up to the same total, evaluating and saving on
+    state and step count; an off-policy run's newest replay buffer too) up to the same total, evaluating and saving on
     the uninterrupted run's step grid. The envs are seeded afresh, so a resumed run is not
     bit-identical to an uninterrupted one; the validation history and the best model carry over
     (evaluations of the interrupted part after its checkpoint stay in the log), the earlier
@@ -629,7 +615,12 @@ def train(
     if checkpoint is not None:
         model = algorithm.load(checkpoint[0], env=env, device="cpu", **extra)
         buffer = checkpoint[0].parent / f"{CHECKPOINT_PREFIX}_replay_buffer_{checkpoint[1]}_steps.pkl"
-        if algo in REPLAY and buffer.is_file():
+        if algo in REPLAY:  # without its buffer an off-policy run would go on learning from a nearly empty one
+            if not buffer.is_file():
+                raise ValueError(
+                    f"cannot resume {algo}: {buffer} (the replay buffer at the checkpoint) is missing; a run stopped"
+                    " while writing it has only its previous checkpoint: move the newer model zip away"
+                )
             model.load_replay_buffer(buffer)
         scaling = checkpoint[0].parent / f"{CHECKPOINT_PREFIX}_vecnormalize_{checkpoint[1]}_steps.pkl"
         if config["normalize_reward"]:  # the reward scale's running statistics carry over
@@ -670,7 +661,7 @@ def train(
         deterministic=True,
         verbose=0,
     )
-    checkpoints = newest_replay_checkpoint(
+    checkpoints = checkpoint_callback(
         save_freq=max(config["checkpoint_freq_steps"] // n_envs, 1),
         save_path=str(out_dir / "checkpoints"),
         name_prefix=CHECKPOINT_PREFIX,

@@ -7,6 +7,8 @@ import sys
 import time
 from pathlib import Path
 
+from training.algorithms import ALGORITHMS
+
 
 def _positive_int(text: str) -> int:
     value = int(text)
@@ -106,8 +108,7 @@ def _parser() -> argparse.ArgumentParser:
     )
 
     train = commands.add_parser("train", help="train an SB3 policy on the randomised scenario mixture")
-    # training.train.ALGORITHMS, written out: importing training here would load torch for every command
-    train.add_argument("--algo", choices=["ppo", "sac", "trpo", "tqc"], required=True)
+    train.add_argument("--algo", choices=ALGORITHMS, required=True)
     train.add_argument("--config", type=Path, default=None, help="YAML config (default: the shipped training/configs/ALGO.yaml)")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--seeds", default=None, help="several runs, e.g. 0-4 or 0,2,7: one Ray task each, into OUT/ALGO_seedN")

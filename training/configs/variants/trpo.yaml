@@ -1,6 +1,6 @@
 # TRPO (sb3-contrib) for FlexLaunch-v2: the second algorithm's candidate in place of SAC.
 # Why an on-policy algorithm: SAC is update-bound on this machine. Its shipped runs collect
-# 5000 env steps/s before learning starts and 1058/s once it learns (training/runs/sac_seed0
+# 5000 env steps/s before learning starts and 1058/s on average once it learns (training/runs/sac_seed0
 # progress.csv): about 18 of every 23 ms go to its one gradient step per vector step, so its
 # 20-minute budget buys 42k updates on 1M samples, where the cheap batched simulator gives an
 # on-policy learner 6M samples. TRPO takes a natural-gradient step under a KL bound (with a line
