@@ -12,8 +12,8 @@
 # SAC stays in the benchmark as a third; if it loses, SAC stays the second. The test split is
 # flown only after that verdict. Budget, set before any validation was read: a first seed 0
 # learnt at 690 steps/s alone on this machine (its updates cost about 1.7x SAC's), so 1M steps
-# would take 24 min; 750k were to fit the 20 minutes. Seeds run one after another, each alone;
-# seed 0 took 1210 s, a test run beside it for 5 of them (training/runs/README.md).
+# would take 24 min; 750k were to fit the 20 minutes. Seeds run one after another; seed 0 took
+# 1210 s, a test suite beside it for about 5 of its 20 minutes (training/runs/README.md).
 FlexLaunch-v2:
   algo: tqc
   reward: env  # the env's exp(-c); 'tolerance', 'cost' and 'log_cost' were tried (training/runs/README.md)

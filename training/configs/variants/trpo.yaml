@@ -2,7 +2,7 @@
 # Why an on-policy algorithm: SAC is update-bound on this machine. Its shipped runs collect
 # 5000 env steps/s before learning starts and 1058/s on average once it learns (training/runs/sac_seed0
 # progress.csv): about 18 of every 23 ms go to its one gradient step per vector step, so its
-# 20-minute budget buys 42k updates on 1M samples, where the cheap batched simulator gives an
+# 20-minute budget buys 41k updates on 1M samples, where the cheap batched simulator gives an
 # on-policy learner 6M samples. TRPO takes a natural-gradient step under a KL bound (with a line
 # search) where PPO takes clipped SGD steps: the same policy class, another optimiser.
 # Everything the policy reads and trains on is ppo.yaml's (history, error integral, train split,
