@@ -106,6 +106,17 @@ def test_a_candidate_algorithms_run_trains_and_its_policy_acts_as_sb3s(tmp_path,
         shipped_config(algo)  # tried, not shipped: the default config is refused with the variant's path
 
 
+def test_the_cli_reads_the_algorithms_without_loading_training():
+    """The CLI reads --algo's choices from training.algorithms at import: that module must stay
+    light (no torch, SB3, sb3-contrib, yaml or numba, nor the training code) for every command."""
+    import subprocess
+    import sys
+
+    heavy = ("torch", "stable_baselines3", "sb3_contrib", "yaml", "numba", "training.train", "training.policy")
+    probe = f"import sys, flexlaunch_env.tools.cli; print(sorted(m for m in {heavy!r} if m in sys.modules))"
+    assert subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.strip() == "[]"
+
+
 def test_a_gsde_run_trains_and_its_policy_acts_as_sb3s(tmp_path):
     """Protects the gSDE variant (variants/ppo_integral_gsde.yaml; SB3's use_sde): it trains
     through ``train``, and its loaded policy's deterministic action, in both of SB3Policy's forms,
@@ -560,12 +571,20 @@ def test_an_interrupted_run_resumes_from_its_checkpoint(tmp_path, algo, smoothne
     train(algo, path, 5, out, timesteps=250, progress=False)  # as if stopped after the first part
     with pytest.raises(ValueError, match="nothing to resume"):
         train(algo, path, 5, tmp_path / "empty", timesteps=500, progress=False, resume=True)
-    if algo in REPLAY:  # an off-policy run without its checkpoint's buffer is refused, not resumed from an empty one
+    if algo in REPLAY:  # an off-policy run without its checkpoint's whole buffer is refused, and left as it was
         (buffer,) = (out / "checkpoints").glob("rl_model_replay_buffer_*_steps.pkl")
-        buffer.rename(buffer.with_suffix(".away"))
-        with pytest.raises(ValueError, match=r"cannot resume .*replay buffer at the checkpoint\) is missing"):
-            train(algo, path, 5, out, timesteps=500, progress=False, resume=True)
-        buffer.with_suffix(".away").rename(buffer)
+        whole = buffer.read_bytes()
+
+        def folder() -> list[tuple[str, bytes]]:
+            return sorted((str(path.relative_to(out)), path.read_bytes()) for path in out.rglob("*") if path.is_file())
+
+        for state, damage in (("missing", buffer.unlink), ("truncated", lambda: buffer.write_bytes(whole[: len(whole) // 2]))):
+            damage()
+            before = folder()
+            with pytest.raises(ValueError, match=rf"cannot resume .*replay buffer at the checkpoint\) is {state}"):
+                train(algo, path, 5, out, timesteps=500, progress=False, resume=True)
+            assert folder() == before  # nothing renamed, written or removed
+        buffer.write_bytes(whole)
     metadata = train(algo, path, 5, out, timesteps=500, progress=False, resume=True)
     assert metadata["resumed_from_steps"] is not None and metadata["resumed_from_steps"] > 0
     assert list(out.glob("progress_until_*.csv")) and (out / "progress.csv").is_file()

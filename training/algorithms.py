@@ -40,7 +40,8 @@ def algorithm_class(algo: str) -> Any:
     try:
         module = importlib.import_module(spec.module)
     except ModuleNotFoundError as error:
-        raise ModuleNotFoundError(
-            f"{spec.class_name} needs {spec.module.replace('_', '-')}: pip install 'flexlaunch[rl]' ({error})"
-        ) from error
+        if (error.name or "").split(".")[0] != spec.module:  # another module missing inside it: its own error
+            raise
+        package = spec.module.replace("_", "-")
+        raise ModuleNotFoundError(f"{spec.class_name} needs {package}: pip install 'flexlaunch[rl]'", name=error.name) from error
     return getattr(module, spec.class_name)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+import pickle
 import platform
 import sys
 import time
@@ -513,8 +514,9 @@ def latest_checkpoint(out_dir: Path) -> tuple[Path, int] | None:
 def checkpoint_callback(**kwargs: Any) -> Any:
     """SB3's CheckpointCallback that keeps only the newest replay buffer: a resume reads the
     newest checkpoint's alone, and each buffer is pickled whole (SAC's 1M transitions of 96
-    inputs, observation and next: 784 MB a checkpoint), so older ones only fill the disk. An
-    older buffer goes only once the newest is on disk. Every model checkpoint stays."""
+    inputs, observation and next: 784 MB a checkpoint), so older ones only fill the disk. Older
+    buffers go once this save's buffer is on disk (SB3 skips it without a buffer to save); every
+    model checkpoint stays."""
     from stable_baselines3.common.callbacks import CheckpointCallback
 
     class _NewestReplayCheckpoint(CheckpointCallback):
@@ -613,15 +615,19 @@ def train(
         reads_path.parent.mkdir(parents=True, exist_ok=True)
         reads_path.write_text(json.dumps(reads, indent=2) + "\n")
     if checkpoint is not None:
-        model = algorithm.load(checkpoint[0], env=env, device="cpu", **extra)
         buffer = checkpoint[0].parent / f"{CHECKPOINT_PREFIX}_replay_buffer_{checkpoint[1]}_steps.pkl"
-        if algo in REPLAY:  # without its buffer an off-policy run would go on learning from a nearly empty one
-            if not buffer.is_file():
-                raise ValueError(
-                    f"cannot resume {algo}: {buffer} (the replay buffer at the checkpoint) is missing; a run stopped"
-                    " while writing it has only its previous checkpoint: move the newer model zip away"
-                )
-            model.load_replay_buffer(buffer)
+        unusable = (
+            f"cannot resume {algo}: {buffer} (the replay buffer at the checkpoint) is {{}}; a run stopped while"
+            " writing it has only its previous checkpoint: move the newer model zip away"
+        )
+        if algo in REPLAY and not buffer.is_file():  # without it an off-policy run would learn from a nearly empty one
+            raise ValueError(unusable.format("missing"))
+        model = algorithm.load(checkpoint[0], env=env, device="cpu", **extra)
+        if algo in REPLAY:
+            try:
+                model.load_replay_buffer(buffer)
+            except (EOFError, pickle.UnpicklingError) as error:  # SB3 pickles to the final name: a cut write is short
+                raise ValueError(unusable.format(f"truncated ({error})")) from error
         scaling = checkpoint[0].parent / f"{CHECKPOINT_PREFIX}_vecnormalize_{checkpoint[1]}_steps.pkl"
         if config["normalize_reward"]:  # the reward scale's running statistics carry over
             from stable_baselines3.common.vec_env import VecNormalize
