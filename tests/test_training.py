@@ -1067,3 +1067,25 @@ def test_an_option_added_at_its_default_leaves_older_runs_digests_alone():
         assert validation_cases_digest(one_step) == "3038754bb2f51830"
         staircase = load_config(CONFIGS / f"{algo}.yaml", algo)
         assert validation_cases_digest(staircase) != validation_cases_digest(one_step)
+
+
+def test_an_algorithm_whose_package_is_missing_names_the_install(monkeypatch):
+    """algorithms.algorithm_class: a missing sb3-contrib names the install; a module missing
+    inside it keeps its own error; an unknown name is refused with the valid ones."""
+    from training import algorithms
+
+    def missing(name: str) -> None:
+        raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+
+    monkeypatch.setattr(algorithms.importlib, "import_module", missing)
+    with pytest.raises(ModuleNotFoundError, match=r"TQC needs sb3-contrib: pip install 'flexlaunch\[rl\]'"):
+        algorithm_class("tqc")
+
+    def missing_inside(name: str) -> None:
+        raise ModuleNotFoundError("No module named 'torch'", name="torch")
+
+    monkeypatch.setattr(algorithms.importlib, "import_module", missing_inside)
+    with pytest.raises(ModuleNotFoundError, match="^No module named 'torch'$"):
+        algorithm_class("trpo")
+    with pytest.raises(ValueError, match=r"algo = 'a2c'; choose one of \('ppo', 'sac', 'trpo', 'tqc'\)"):
+        algorithm_class("a2c")
