@@ -1085,7 +1085,7 @@ def test_an_algorithm_whose_package_is_missing_names_the_install(monkeypatch):
         raise ModuleNotFoundError("No module named 'torch'", name="torch")
 
     monkeypatch.setattr(algorithms.importlib, "import_module", missing_inside)
-    with pytest.raises(ModuleNotFoundError, match="^No module named 'torch'$"):
+    with pytest.raises(ModuleNotFoundError, match=r"^No module named 'torch'$"):
         algorithm_class("trpo")
     with pytest.raises(ValueError, match=r"algo = 'a2c'; choose one of \('ppo', 'sac', 'trpo', 'tqc'\)"):
         algorithm_class("a2c")
