@@ -523,11 +523,11 @@ def checkpoint_callback(**kwargs: Any) -> Any:
         def _on_step(self) -> bool:
             saving = self.n_calls % self.save_freq == 0
             result = super()._on_step()
-            if saving and self.save_replay_buffer:
-                newest = Path(self._checkpoint_path("replay_buffer_", extension="pkl"))
-                older = Path(self.save_path).glob(f"{self.name_prefix}_replay_buffer_*_steps.pkl")
-                for path in [path for path in older if path != newest] if newest.is_file() else []:
-                    path.unlink()
+            newest = Path(self._checkpoint_path("replay_buffer_", extension="pkl")) if saving else None
+            if self.save_replay_buffer and newest is not None and newest.is_file():  # SB3 skips it without a buffer
+                for path in Path(self.save_path).glob(f"{self.name_prefix}_replay_buffer_*_steps.pkl"):
+                    if path != newest:
+                        path.unlink()
             return result
 
     return _NewestReplayCheckpoint(**kwargs)
@@ -545,8 +545,8 @@ def train(
     """Train one policy; returns the metadata written to ``out_dir/metadata.json``.
 
     ``resume``: continue the run in ``out_dir`` from its newest checkpoint (weights, optimiser
-    state and step count; an off-policy run's newest replay buffer too) up to the same total, evaluating and saving on
-    the uninterrupted run's step grid. The envs are seeded afresh, so a resumed run is not
+    state and step count; an off-policy run's replay buffer too) up to the same total,
+    evaluating and saving on the uninterrupted run's step grid. The envs are seeded afresh, so a resumed run is not
     bit-identical to an uninterrupted one; the validation history and the best model carry over
     (evaluations of the interrupted part after its checkpoint stay in the log), the earlier
     CSV log is kept as ``progress_until_<steps>.csv`` and ``wall_time_s`` is this part's."""
