@@ -598,11 +598,7 @@ def rl_verdicts(results: dict[str, Any], split_name: str = "test") -> dict[str, 
                 "cases_rms_error_deg": {case: over_seeds(case, seeds, "rms_error_deg") for case in present},
                 "cases_pd_rms_error_deg": {case: mean_of(case, pd_name, "rms_error_deg") for case in present},
                 "missing_cases": sorted(case for pair in flown.values() for case in pair if case not in cases),
-                # a channel that fails decides; else one flown with one sign only, or whose PD never
-                # held a case, leaves the check undecided (a seed that never held a case: nan, fails)
-                "holds": False
-                if any(not rms[channel] <= pd_rms[channel] for channel in channels if math.isfinite(pd_rms[channel]))
-                else (None if len(channels) < len(flown) or not all(map(math.isfinite, pd_rms.values())) else True),
+                "holds": _bias_verdict(rms, pd_rms, complete=len(channels) == len(flown)),
             }
         steps = [case for case in EFFORT_STEPS if case in cases]
         if pd_name is not None and len(steps) > 1:
@@ -694,6 +690,17 @@ def verdicts_markdown(verdicts: dict[str, dict[str, Any]], split_name: str = "te
             shown = "not evaluable here" if holds is None else ("yes" if holds else "NO")
             lines.append(f"| {group} | {check} | {measured} | {shown} |")
     return [*lines, ""]
+
+
+def _bias_verdict(rms: dict[str, float], pd_rms: dict[str, float], complete: bool) -> bool | None:
+    """The biased-sensor check from each channel's pooled RMS and PD's: a channel that fails
+    decides (a seed that never held a case gives nan, which fails); else a channel flown with
+    one sign only (``complete`` False) or one whose PD never held a case leaves it undecided."""
+    if any(not rms[channel] <= pd_rms[channel] for channel in rms if math.isfinite(pd_rms[channel])):
+        return False
+    if not complete or not all(map(math.isfinite, pd_rms.values())):
+        return None
+    return True
 
 
 def _bias_text(bias: dict[str, Any]) -> str:
